@@ -23,19 +23,7 @@ use crate::setup::{
 use crate::state::Shell;
 use rayon::prelude::*;
 
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    #[error(transparent)]
-    Input(#[from] InputError),
-    #[error("{0}")]
-    Failed(String),
-    #[error("interrupted after {done} sweeps; checkpoint {checkpoint:?}; continue with `vesica resume {output:?}`")]
-    Interrupted {
-        output: PathBuf,
-        checkpoint: PathBuf,
-        done: u64,
-    },
-}
+pub use crate::error::RunError;
 
 #[derive(Debug, Clone)]
 pub struct RunOptions {

@@ -7,16 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::sampler::schedule::ScheduleKind;
 
-/// A user's mistake: printed as one line, exit code 2.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct InputError(pub String);
-
-impl InputError {
-    pub fn at(file: &Path, key: &str, msg: impl std::fmt::Display) -> InputError {
-        InputError(format!("{}: `{}`: {}", file.display(), key, msg))
-    }
-}
+pub use crate::error::InputError;
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

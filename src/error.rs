@@ -1,0 +1,31 @@
+//! The two kinds of failure every layer can report, kept here so that no layer depends
+//! on the scene or the driver just to name an error.
+
+use std::path::{Path, PathBuf};
+
+/// A user's mistake: printed as one line, exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+impl InputError {
+    pub fn at(file: &Path, key: &str, msg: impl std::fmt::Display) -> InputError {
+        InputError(format!("{}: `{}`: {}", file.display(), key, msg))
+    }
+}
+
+/// Why a command did not finish: bad input (exit 2), a failure while running (exit 1),
+/// or an interrupt that left a checkpoint (exit 130).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Input(#[from] InputError),
+    #[error("{0}")]
+    Failed(String),
+    #[error("interrupted after {done} sweeps; checkpoint {checkpoint:?}; continue with `vesica resume {output:?}`")]
+    Interrupted {
+        output: PathBuf,
+        checkpoint: PathBuf,
+        done: u64,
+    },
+}
