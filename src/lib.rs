@@ -5,6 +5,8 @@
 //! `sampler` (annealing and tempering over a ladder of chains), `io` (the HDF5 file),
 //! `scene` (the TOML schema and its validation), `run` (scene to file).
 pub mod analysis;
+pub mod commands;
+pub mod driver;
 pub mod error;
 pub mod io;
 pub mod mc;

@@ -1,5 +1,7 @@
-//! From a scene to a model: the resolved material (FvK number to kappa~, type counts)
-//! and the one-time choice of the monomorphised `Model` for the terms the scene names.
+//! From a scene to what a run is made of: the resolved material (FvK number to kappa~,
+//! type counts), the temperature plan, the initial configurations and chains, the run's
+//! metadata, and the one-time choice of the monomorphised `Model` for the terms the
+//! scene names.
 
 use std::sync::Arc;
 
@@ -7,13 +9,20 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::mesh::Mesh;
+use crate::error::InputError;
+use crate::io::writer::RunInfo;
+use crate::mc::VesicleChain;
+use crate::mesh::{Mesh, Vec3};
 use crate::model::material::series;
 use crate::model::{
     Absent, Bend, Critical, LineTension, Material, Model, Pressure, SeungNelson, Term, Typed,
     Uniform,
 };
-use crate::scene::{BendKind, InputError, Scene};
+use crate::sampler::plan::geometric;
+use crate::sampler::schedule::ScheduleKind;
+use crate::sampler::{Schedule, TemperaturePlan};
+use crate::scene::{BendKind, LadderSpec, LoadedScene, SamplerKind, Scene};
+use crate::state::Shell;
 
 /// One vertex type as used by the run.
 #[derive(Debug, Clone, PartialEq)]
@@ -193,5 +202,149 @@ fn pick_pressure<M: Material, B: Term<M>, L: Term<M>, A: WithModel>(
         action.call(Model::new(mesh, m, b, l, p))
     } else {
         action.call(Model::new(mesh, m, b, l, Absent))
+    }
+}
+
+/// The cooling of an anneal whose scene names none: linear from 1e-3 to 0.
+const DEFAULT_ANNEAL: (f64, f64) = (1e-3, 0.0);
+
+/// The temperature of every slot at every sweep, as the scene asks.
+pub fn temperature_plan(s: &Scene) -> TemperaturePlan {
+    let sp = &s.sampler;
+    let schedule = sp.schedule.as_ref().map(|sc| Schedule {
+        kind: sc.kind,
+        t_start: sc.t_start,
+        t_end: sc.t_end,
+        exponent: sc.exponent,
+        sweeps: sp.sweeps,
+    });
+    match sp.kind {
+        SamplerKind::Anneal => TemperaturePlan::annealing(
+            schedule.unwrap_or(Schedule {
+                kind: ScheduleKind::Linear,
+                t_start: DEFAULT_ANNEAL.0,
+                t_end: DEFAULT_ANNEAL.1,
+                exponent: 2.0,
+                sweeps: sp.sweeps,
+            }),
+            1,
+        ),
+        SamplerKind::Tempering => {
+            let ladder = match &sp.ladder {
+                LadderSpec::List(l) => l.clone(),
+                LadderSpec::Named(_) => geometric(sp.t_min, sp.t_max, sp.replicas),
+            };
+            TemperaturePlan::ladder(ladder, schedule)
+        }
+    }
+}
+
+/// A starting configuration taken from an earlier run (`[initial] from = "old.h5"`).
+#[derive(Debug, Clone)]
+pub struct Initial {
+    pub x: Vec<Vec3>,
+    pub types: Vec<u8>,
+}
+
+/// Reads `[initial]`: the final state of a slot of an earlier, complete run, which must
+/// have the same mesh and the same number of vertices of each type.
+pub fn load_initial(
+    loaded: &LoadedScene,
+    mesh: &Mesh,
+    types: &[TypeInfo],
+) -> Result<Option<Initial>, InputError> {
+    let Some(spec) = &loaded.scene.initial else {
+        return Ok(None);
+    };
+    let here = |m: String| InputError::at(&loaded.path, "initial.from", m);
+    let (x, t) = crate::io::reader::read_slot(std::path::Path::new(&spec.from), spec.slot)
+        .map_err(|e| here(e.0))?;
+    if x.len() != mesh.n_vertices() {
+        return Err(here(format!(
+            "{} has {} vertices; this scene's mesh has {}",
+            spec.from,
+            x.len(),
+            mesh.n_vertices()
+        )));
+    }
+    for (k, info) in types.iter().enumerate() {
+        let have = t.iter().filter(|&&v| v as usize == k).count();
+        if have != info.count {
+            return Err(here(format!(
+                "{} has {have} vertices of type {k}; this scene needs {} (`{}`)",
+                spec.from, info.count, info.name
+            )));
+        }
+    }
+    if t.iter().any(|&v| v as usize >= types.len()) {
+        return Err(here(format!(
+            "{} has more vertex types than this scene",
+            spec.from
+        )));
+    }
+    Ok(Some(Initial { x, types: t }))
+}
+
+/// The chains of a fresh run: replica r draws its type placement and its moves from
+/// stream r + 1 of the seed. With `initial`, every replica starts from that
+/// configuration instead of the sphere with randomly placed types.
+pub fn make_chains<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
+    scene: &Scene,
+    model: &Arc<Model<M, B, L, P>>,
+    types: &[TypeInfo],
+    slots: usize,
+    initial: Option<&Initial>,
+) -> Vec<VesicleChain<M, B, L, P>> {
+    (0..slots)
+        .map(|r| {
+            let mut rng = stream(scene.seed, r as u64 + 1);
+            let shell = match initial {
+                Some(i) => Shell::new(&model.mesh, i.x.clone(), i.types.clone()),
+                None => {
+                    let t = place_types(types, &mut rng);
+                    Shell::new(&model.mesh, model.mesh.positions.clone(), t)
+                }
+            };
+            VesicleChain::new(model.clone(), shell, types.len(), rng, scene.sampler.step)
+        })
+        .collect()
+}
+
+/// What the output file records about the run before its first sweep.
+pub fn run_info(
+    scene: &Scene,
+    mesh: &Arc<Mesh>,
+    terms: Vec<&'static str>,
+    types: &[TypeInfo],
+    slots: usize,
+) -> RunInfo {
+    let c0 = Continuum::of(types[0].eps, types[0].kappa, mesh.radius);
+    let tempering = scene.sampler.kind == SamplerKind::Tempering;
+    RunInfo {
+        seed: scene.seed,
+        scene_toml: scene.to_toml(),
+        mesh: mesh.clone(),
+        slots,
+        terms,
+        gamma: c0.gamma,
+        young_modulus: c0.young_modulus,
+        bending_rigidity: c0.bending_rigidity,
+        type_names: types.iter().map(|t| t.name.clone()).collect(),
+        type_eps: types.iter().map(|t| t.eps).collect(),
+        type_kappa: types.iter().map(|t| t.kappa).collect(),
+        type_count: types.iter().map(|t| t.count as i64).collect(),
+        line_tension: scene.material.line_tension,
+        bend: match scene.energy.bend {
+            BendKind::SeungNelson => "seung-nelson".into(),
+            BendKind::Critical => "critical".into(),
+        },
+        theta_c_deg: if scene.energy.bend == BendKind::Critical {
+            scene.energy.theta_c_deg
+        } else {
+            f64::NAN
+        },
+        pressure: scene.energy.pressure,
+        sampler: if tempering { "tempering" } else { "anneal" }.into(),
+        tempering,
     }
 }

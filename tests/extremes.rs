@@ -10,9 +10,9 @@ use std::sync::Arc;
 
 use vesica::mesh::Mesh;
 use vesica::model::{Material, Model, Term};
-use vesica::run::make_chains;
 use vesica::sampler::Chain;
 use vesica::scene::{parse, Scene};
+use vesica::setup::make_chains;
 use vesica::setup::{resolve_types, with_model, TypeInfo, WithModel};
 
 const MOVES: u64 = 1_000_000;

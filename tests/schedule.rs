@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
-use vesica::run::Temperatures;
 use vesica::sampler::schedule::ScheduleKind;
 use vesica::sampler::Schedule;
+use vesica::setup::temperature_plan;
 
 fn sched(kind: ScheduleKind, a: f64, b: f64) -> Schedule {
     Schedule {
@@ -75,7 +75,7 @@ t_end = 0.0
     let scene = vesica::scene::parse(Path::new("t.toml"), text, &[])
         .unwrap()
         .scene;
-    let t = Temperatures::from_scene(&scene);
+    let t = temperature_plan(&scene);
     let ladder = t.initial_ladder().to_vec();
     for i in 0..5 {
         let exact = 1e-4 * 100f64.powf(i as f64 / 4.0);

@@ -2,9 +2,11 @@
 //! and exchanges them between neighbouring slots; the paper's single-chain annealing is
 //! the same engine with R = 1 and a cooling schedule.
 
+pub mod plan;
 pub mod schedule;
 pub mod tempering;
 
+pub use plan::TemperaturePlan;
 pub use schedule::Schedule;
 pub use tempering::{EngineState, ExchangeStats, Tempering};
 

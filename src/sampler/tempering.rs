@@ -200,13 +200,26 @@ impl<C: Chain> Tempering<C> {
     /// One exchange round at the given slot temperatures: every other neighbouring pair,
     /// alternating the parity each round.
     pub fn exchange(&mut self, temperatures: &[f64]) {
+        let beta = |t: f64| 1.0 / t;
+        self.exchange_by(|chains, s, a, b| {
+            (beta(temperatures[s]) - beta(temperatures[s + 1]))
+                * (chains[a].energy() - chains[b].energy())
+        });
+    }
+
+    /// One exchange round with the log acceptance ratio of each pair given by
+    /// `log_ratio(chains, s, a, b)` for replica a in slot s and replica b in slot s + 1
+    /// (a Hamiltonian ladder evaluates each configuration under its neighbour's
+    /// parameters). Accepted with probability min(1, exp(log_ratio)); NaN never.
+    pub fn exchange_by<F>(&mut self, mut log_ratio: F)
+    where
+        F: FnMut(&[C], usize, usize, usize) -> f64,
+    {
         let r = self.slots();
         let mut s = self.parity;
         while s + 1 < r {
             let (a, b) = (self.replica_in_slot[s], self.replica_in_slot[s + 1]);
-            let beta = |t: f64| 1.0 / t;
-            let arg = (beta(temperatures[s]) - beta(temperatures[s + 1]))
-                * (self.chains[a].energy() - self.chains[b].energy());
+            let arg = log_ratio(&self.chains, s, a, b);
             // Always draw, so the stream position does not depend on the energies.
             let u: f64 = self.rng.random();
             self.stats.attempts[s] += 1;

@@ -1,0 +1,66 @@
+//! The commands of the `vesica` binary, one function each, over the library. `main.rs`
+//! only parses the command line and maps the result to an exit code.
+
+mod energy;
+mod mesh;
+mod run;
+
+use std::path::Path;
+use std::process::ExitCode;
+
+pub use energy::{check_energy, recompute};
+pub use mesh::describe_mesh;
+pub use run::{catch_signals, print_summary, resume, run, set_threads, RunArgs};
+
+use crate::error::RunError;
+
+/// `vesica export`: writes the files and prints their names.
+pub fn export(
+    file: &Path,
+    format: crate::io::export::Format,
+    output: &Path,
+    slot: usize,
+    frame: Option<i64>,
+    all_frames: bool,
+    force: bool,
+) -> Result<ExitCode, RunError> {
+    let written = crate::io::export::export(file, format, output, slot, frame, all_frames, force)?;
+    for w in &written {
+        println!("{}", w.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `vesica analyze`: measures a slot, prints the report (text or JSON), stores it.
+pub fn analyze(file: &Path, slot: usize, json: bool, write: bool) -> Result<ExitCode, RunError> {
+    let report = crate::analysis::analyze_file(file, slot, write)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("a report serialises")
+        );
+    } else {
+        println!("{report}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `vesica sweep`: every point of a sweep file (or one, or only their count).
+pub fn sweep(
+    file: &Path,
+    output: &Path,
+    task_index: Option<usize>,
+    jobs: Option<usize>,
+    force: bool,
+    count: bool,
+) -> Result<ExitCode, RunError> {
+    if count {
+        println!("{}", crate::sweep::point_count(file)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    catch_signals();
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let report = crate::sweep::run_sweep(file, output, task_index, jobs, force)?;
+    println!("{report}");
+    Ok(ExitCode::SUCCESS)
+}
