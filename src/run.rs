@@ -16,7 +16,7 @@ use crate::mesh::Mesh;
 use crate::minimize::{self, QuenchOptions, QuenchReport};
 use crate::model::{Energies, Material, Model, Term};
 use crate::sampler::{Schedule, Tempering};
-use crate::scene::{BendKind, InputError, LadderSpec, LoadedScene, SamplerKind, Scene};
+use crate::scene::{BendKind, InputError, Ladder, LoadedScene, SamplerKind, Scene};
 use crate::setup::{
     place_types, resolve_types, stream, with_model, Continuum, TypeInfo, WithModel,
 };
@@ -92,8 +92,8 @@ impl Temperatures {
             SamplerKind::Tempering => {
                 let r = sp.replicas;
                 let ladder = match &sp.ladder {
-                    LadderSpec::List(l) => l.clone(),
-                    LadderSpec::Named(_) => (0..r)
+                    Ladder::List(l) => l.clone(),
+                    Ladder::Geometric | Ladder::Adaptive => (0..r)
                         .map(|i| {
                             if r == 1 {
                                 sp.t_min
@@ -458,8 +458,7 @@ impl WithModel for Driver<'_> {
         let out = &scene.output;
         let sweeps = scene.sampler.sweeps;
         let exchange_every = scene.sampler.exchange_every;
-        let adaptive =
-            matches!(&scene.sampler.ladder, LadderSpec::Named(n) if n == "adaptive") && tempering;
+        let adaptive = scene.sampler.ladder == Ladder::Adaptive && tempering;
         let burnin = scene.sampler.burnin;
         let progress = Reporter::new(opts.progress, sweeps);
         let take_sample = |engine: &mut Tempering<VesicleChain<M, B, L, P>>,

@@ -15,6 +15,11 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 /// per-star scratch on the stack with this size.
 pub const MAX_DEGREE: usize = 8;
 
+/// Largest p + q of an icosadeltahedral (p, q) mesh any command accepts (N = 10 T + 2
+/// with T = p^2 + p q + q^2: at p + q = 200, N is at most 400 002). The one limit every
+/// check of the mesh size uses; scene validation enforces it.
+pub const MAX_P_PLUS_Q: u32 = 200;
+
 #[derive(Debug, Clone)]
 pub struct Mesh {
     pub p: u32,

@@ -1,0 +1,65 @@
+//! The value a key takes when a scene leaves it out: one function per key, named for
+//! what the value means (so changing one default never changes another key's).
+
+use super::schema::{BendKind, Ladder, SamplerKind};
+
+pub(super) fn default_seed() -> u64 {
+    1
+}
+
+pub(super) fn default_bend() -> BendKind {
+    BendKind::SeungNelson
+}
+pub(super) fn default_theta_c_deg() -> f64 {
+    14.0
+}
+
+pub(super) fn default_sampler_kind() -> SamplerKind {
+    SamplerKind::Anneal
+}
+pub(super) fn default_sweeps() -> u64 {
+    20000
+}
+/// zeta, the half-width of a displacement component.
+pub(super) fn default_step() -> f64 {
+    0.05
+}
+pub(super) fn default_quench_tolerance() -> f64 {
+    1e-6
+}
+pub(super) fn default_quench_max_iterations() -> u64 {
+    100_000
+}
+pub(super) fn default_t_min() -> f64 {
+    1e-5
+}
+pub(super) fn default_t_max() -> f64 {
+    1e-2
+}
+pub(super) fn default_exchange_every() -> u64 {
+    10
+}
+pub(super) fn default_ladder() -> Ladder {
+    Ladder::Geometric
+}
+
+pub(super) fn default_schedule_t_start() -> f64 {
+    1e-3
+}
+pub(super) fn default_power_exponent() -> f64 {
+    2.0
+}
+
+pub(super) fn default_sample_every() -> u64 {
+    100
+}
+pub(super) fn default_frame_every() -> u64 {
+    1000
+}
+pub(super) fn default_checkpoint_every() -> u64 {
+    1000
+}
+/// Temperature slots of a tempering run.
+pub(super) fn default_tempering_replicas() -> usize {
+    8
+}

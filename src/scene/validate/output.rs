@@ -1,0 +1,25 @@
+//! `[output]`: the periods of samples, frames and checkpoints, and the checkpoint path.
+
+use std::path::Path;
+
+use super::{Check, Checked};
+use crate::scene::OutputSpec;
+
+pub(super) fn check(c: &Check, o: &OutputSpec) -> Checked {
+    c.at_least_one("output.sample_every", o.sample_every)?;
+    c.at_least_one("output.frame_every", o.frame_every)?;
+    c.at_least_one("output.checkpoint_every", o.checkpoint_every)?;
+    if let Some(t) = o.checkpoint_seconds {
+        c.positive("output.checkpoint_seconds", t)?;
+    }
+    if let Some(cp) = &o.checkpoint {
+        let dir = Path::new(cp).parent().filter(|d| !d.as_os_str().is_empty());
+        if let Some(d) = dir.filter(|d| !d.is_dir()) {
+            return Err(c.fail(
+                "output.checkpoint",
+                format!("directory {} does not exist", d.display()),
+            ));
+        }
+    }
+    Ok(())
+}
