@@ -21,7 +21,7 @@ use crate::model::{
 use crate::sampler::plan::geometric;
 use crate::sampler::schedule::ScheduleKind;
 use crate::sampler::{Schedule, TemperaturePlan};
-use crate::scene::{BendKind, LadderSpec, LoadedScene, SamplerKind, Scene};
+use crate::scene::{BendKind, Ladder, LoadedScene, SamplerKind, Scene};
 use crate::state::Shell;
 
 /// One vertex type as used by the run.
@@ -231,8 +231,8 @@ pub fn temperature_plan(s: &Scene) -> TemperaturePlan {
         ),
         SamplerKind::Tempering => {
             let ladder = match &sp.ladder {
-                LadderSpec::List(l) => l.clone(),
-                LadderSpec::Named(_) => geometric(sp.t_min, sp.t_max, sp.replicas),
+                Ladder::List(l) => l.clone(),
+                Ladder::Geometric | Ladder::Adaptive => geometric(sp.t_min, sp.t_max, sp.replicas),
             };
             TemperaturePlan::ladder(ladder, schedule)
         }

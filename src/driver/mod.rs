@@ -22,7 +22,7 @@ use crate::mesh::Mesh;
 use crate::minimize::{QuenchOptions, QuenchReport};
 use crate::model::Energies;
 use crate::sampler::TemperaturePlan;
-use crate::scene::{LadderSpec, LoadedScene, SamplerKind, Scene};
+use crate::scene::{Ladder, LoadedScene, SamplerKind, Scene};
 use crate::setup::{load_initial, resolve_types, run_info, temperature_plan};
 pub use ensemble::{Ensemble, SlotReading, Start};
 pub use progress::Progress;
@@ -287,7 +287,7 @@ fn drive(
     let out = &scene.output;
     let (sweeps, n, r) = (sp.sweeps, ens.n_vertices(), ens.slots());
     let tempering = sp.kind == SamplerKind::Tempering;
-    let adaptive = tempering && matches!(&sp.ladder, LadderSpec::Named(n) if n == "adaptive");
+    let adaptive = tempering && sp.ladder == Ladder::Adaptive;
     let triggers = Triggers {
         sample: Every::sweeps(out.sample_every),
         frame: Every::sweeps(out.frame_every),
