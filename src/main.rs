@@ -233,7 +233,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             json,
             no_write,
         } => {
-            let report = vesica::analysis::analyze_file(&file, slot, !no_write)?;
+            let report = vesica::io::analysis::analyze_file(&file, slot, !no_write)?;
             if json {
                 println!(
                     "{}",

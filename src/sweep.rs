@@ -658,8 +658,8 @@ fn read_row(p: &Point, dir: &Path, action: Action) -> PointReport {
 /// when an earlier pass stored it, else measured now and stored (once, so a later pass
 /// leaves the file untouched). Empty if the analysis fails.
 fn shape_class(output: &Path) -> String {
-    crate::analysis::read_report(output, 0)
-        .or_else(|_| crate::analysis::analyze_file(output, 0, true))
+    crate::io::analysis::read_report(output, 0)
+        .or_else(|_| crate::io::analysis::analyze_file(output, 0, true))
         .map(|r| r.shape_class.to_string())
         .unwrap_or_default()
 }

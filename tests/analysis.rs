@@ -5,7 +5,8 @@ use std::path::Path;
 use std::process::Command;
 
 use rand::{Rng, SeedableRng};
-use vesica::analysis::{analyze, analyze_file, read_report, Report, RunInfo};
+use vesica::analysis::{analyze, Report, RunInfo};
+use vesica::io::analysis::{analyze_file, read_report};
 use vesica::mesh::{Mesh, Vec3};
 
 /// A child run spawned while another test has an HDF5 file open here would inherit its
@@ -185,7 +186,7 @@ fn noisy_shell_is_crumpled() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bare.h5");
     hdf5::File::create(&path).unwrap();
-    vesica::analysis::write_report(&path, &r).unwrap();
+    vesica::io::analysis::write_report(&path, &r).unwrap();
     assert_eq!(read_report(&path, 0).unwrap(), r);
 }
 

@@ -173,7 +173,7 @@ fn a_grid_runs_every_point_writes_the_summary_and_then_skips() {
         assert_eq!(row[9], "0", "no line tension on a one-type shell");
         assert!(row[11].parse::<f64>().unwrap() > 0.0);
         // The class `vesica analyze` gives the point's file, which now holds /analysis.
-        let stored = vesica::analysis::read_report(&out.join(&row[4]), 0).unwrap();
+        let stored = vesica::io::analysis::read_report(&out.join(&row[4]), 0).unwrap();
         assert_eq!(row[12], stored.shape_class);
         assert!(!row[12].is_empty());
         // The energy is the file's own.

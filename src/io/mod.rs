@@ -1,5 +1,7 @@
 //! Files: the HDF5 output (writer thread and reader) and checkpoints. Layout:
 //! docs/format.md.
+pub mod analysis;
+pub mod atomic;
 pub mod checkpoint;
 pub mod export;
 pub mod h5;

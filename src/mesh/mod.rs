@@ -15,6 +15,8 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 /// per-star scratch on the stack with this size.
 pub const MAX_DEGREE: usize = 8;
 
+pub const MAX_P_PLUS_Q: u32 = 200;
+
 #[derive(Debug, Clone)]
 pub struct Mesh {
     pub p: u32,
