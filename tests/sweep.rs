@@ -151,6 +151,10 @@ fn a_grid_runs_every_point_writes_the_summary_and_then_skips() {
             "line_tension_per_vertex",
             "pressure_per_vertex",
             "wall_seconds",
+            "asphericity",
+            "reduced_volume",
+            "facet_count",
+            "large_facet_count",
             "shape_class",
             "error"
         ]
@@ -172,10 +176,21 @@ fn a_grid_runs_every_point_writes_the_summary_and_then_skips() {
         );
         assert_eq!(row[9], "0", "no line tension on a one-type shell");
         assert!(row[11].parse::<f64>().unwrap() > 0.0);
-        // The class `vesica analyze` gives the point's file, which now holds /analysis.
+        // The analysis `vesica analyze` gives the point's file, which now holds
+        // /analysis: asphericity, reduced volume, facet counts and class, exactly.
         let stored = vesica::io::analysis::read_report(&out.join(&row[4]), 0).unwrap();
-        assert_eq!(row[12], stored.shape_class);
-        assert!(!row[12].is_empty());
+        assert_eq!(row[12].parse::<f64>().unwrap(), stored.asphericity);
+        assert_eq!(row[13].parse::<f64>().unwrap(), stored.reduced_volume);
+        assert_eq!(row[14], stored.facet_count.to_string());
+        assert_eq!(row[15], stored.large_facet_count.to_string());
+        assert_eq!(row[16], stored.shape_class);
+        assert!(!row[16].is_empty());
+        // A (2,1) shell at these gammas is near round: volume close to the sphere's.
+        let rv: f64 = row[13].parse().unwrap();
+        assert!(rv > 0.9 && rv <= 1.0, "reduced volume {rv}");
+        assert!(stored.asphericity >= 0.0 && stored.asphericity < 0.05);
+        assert_eq!(rep.points[i].shape_class, stored.shape_class);
+        assert_eq!(rep.points[i].facet_count, Some(stored.facet_count));
         // The energy is the file's own.
         let f = hdf5::File::open(out.join(&row[4])).unwrap();
         let total = f
@@ -209,6 +224,33 @@ fn a_grid_runs_every_point_writes_the_summary_and_then_skips() {
         .unwrap();
     assert_eq!(e[3], rep.points[3].energy_per_vertex);
     assert_eq!(f.dataset("shape_class").unwrap().shape(), [4]);
+    let asph = f.dataset("asphericity").unwrap().read_raw::<f64>().unwrap();
+    let rv = f
+        .dataset("reduced_volume")
+        .unwrap()
+        .read_raw::<f64>()
+        .unwrap();
+    let facets = f.dataset("facet_count").unwrap().read_raw::<i64>().unwrap();
+    let large = f
+        .dataset("large_facet_count")
+        .unwrap()
+        .read_raw::<i64>()
+        .unwrap();
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(asph[i], r[12].parse::<f64>().unwrap());
+        assert_eq!(rv[i], r[13].parse::<f64>().unwrap());
+        assert_eq!(facets[i].to_string(), r[14]);
+        assert_eq!(large[i].to_string(), r[15]);
+    }
+    let cols = f
+        .attr("columns")
+        .unwrap()
+        .read_raw::<hdf5::types::VarLenUnicode>()
+        .unwrap();
+    assert_eq!(
+        cols.iter().map(|c| c.as_str()).collect::<Vec<_>>(),
+        header.iter().map(|c| c.as_str()).collect::<Vec<_>>()
+    );
     drop(f);
 
     // A second call skips every point: the files are not touched.
@@ -368,7 +410,7 @@ seed = 9
     let sw = sweep::load(&file).unwrap();
     assert_eq!(sw.keys, ["energy.theta_c_deg", "seed"]);
     assert_eq!(
-        sw.points[1].overrides,
+        sw.point(1).unwrap().overrides,
         ["sampler.sweeps=50", "energy.theta_c_deg=12.5", "seed=9"]
     );
     let rep = run_sweep(&file, &out, None, 1, false).unwrap();
@@ -426,7 +468,7 @@ base = "base.toml"
         p0.display().to_string(),
         "-q".into(),
     ];
-    for o in &sw.points[0].overrides {
+    for o in &sw.point(0).unwrap().overrides {
         args.push("--set".into());
         args.push(o.clone());
     }
@@ -524,7 +566,7 @@ sampler = { sweeps = 60 }     # a table value merges: sampler.sweeps = 60
         ]
     );
     assert_eq!(
-        sw.points[3].overrides,
+        sw.point(3).unwrap().overrides,
         [
             "sampler.sweeps=60",
             "energy.bend=\"seung-nelson\"",
@@ -563,11 +605,11 @@ fn bundled_example() -> PathBuf {
 fn the_bundled_example_sweep_is_valid() {
     let _g = shared();
     let sw = sweep::load(&bundled_example()).unwrap();
-    assert_eq!(sw.points.len(), 9);
+    assert_eq!(sw.len(), 9);
     assert_eq!(sweep::point_count(&bundled_example()).unwrap(), 9);
     assert_eq!(sw.keys, ["material.fvk", "energy.theta_c_deg"]);
-    assert_eq!(sw.points[8].file_name, "point_008.h5");
-    assert_eq!(sw.points[5].seed, 1 + 5);
+    assert_eq!(sw.point(8).unwrap().file_name, "point_008.h5");
+    assert_eq!(sw.point(5).unwrap().seed, 1 + 5);
 }
 
 /// The whole example (about 2 minutes here):
@@ -589,4 +631,157 @@ fn the_bundled_example_sweep_runs() {
         "{}",
         std::fs::read_to_string(out.join("summary.csv")).unwrap()
     );
+}
+
+#[test]
+fn force_reruns_only_the_points_made_by_another_scene() {
+    let _g = shared();
+    let two = |theta1: &str| {
+        format!(
+            "base = \"base.toml\"\n[set]\n\"sampler.sweeps\" = 60\n\
+             [[points]]\n\"energy.theta_c_deg\" = 7.0\n\
+             [[points]]\n\"energy.theta_c_deg\" = {theta1}\n"
+        )
+    };
+    let (_d, file, out) = setup(&two("12.0"));
+    run_sweep(&file, &out, None, 1, false).unwrap();
+    let stamp = |i: usize| {
+        let p = out.join(format!("point_00{i}.h5"));
+        (
+            attr_f64(&p, "wall_seconds"),
+            std::fs::metadata(&p).unwrap().modified().unwrap(),
+        )
+    };
+    let before = [stamp(0), stamp(1)];
+    // An unchanged sweep with --force: nothing to re-run, nothing touched.
+    let rep = run_sweep(&file, &out, None, 1, true).unwrap();
+    assert_eq!(rep.count(Action::Skipped), 2);
+    assert_eq!([stamp(0), stamp(1)], before);
+    // Point 1 changed: refused without --force (naming it), re-run alone with it.
+    std::fs::write(&file, two("13.0")).unwrap();
+    let msg = input_error(run_sweep(&file, &out, None, 1, false));
+    assert!(
+        msg.contains("point 1") && msg.contains("point_001.h5") && msg.contains("--force"),
+        "{msg}"
+    );
+    assert!(!msg.contains("point 0"), "{msg}");
+    let rep = run_sweep(&file, &out, None, 1, true).unwrap();
+    assert_eq!(rep.points[0].action, Action::Skipped);
+    assert_eq!(rep.points[1].action, Action::Ran);
+    assert_eq!(stamp(0), before[0], "point 0 untouched");
+    let s = stored_scene(&out.join("point_001.h5"));
+    assert_eq!(s["energy"]["theta_c_deg"].as_float(), Some(13.0));
+    let (_, rows) = csv_rows(&out.join("summary.csv"));
+    assert!(rows.iter().all(|r| r[4] == "complete"), "{rows:?}");
+}
+
+/// A grid of `a` x `b` points over two keys that every scene accepts.
+fn big_grid(a: usize, b: usize) -> String {
+    let list = |n: usize, scale: f64| {
+        (1..=n)
+            .map(|k| format!("{:?}", k as f64 * scale))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "base = \"base.toml\"\n[grid]\n\"material.fvk\" = [{}]\n\"energy.theta_c_deg\" = [{}]\n",
+        list(a, 1.0),
+        list(b, 0.01)
+    )
+}
+
+#[test]
+fn a_million_point_grid_is_counted_without_expanding_and_a_larger_one_is_refused() {
+    let _g = shared();
+    let (_d, file, out) = setup(&big_grid(1000, 1000));
+    assert_eq!(sweep::point_count(&file).unwrap(), 1_000_000);
+    let sw = sweep::open(&file).unwrap();
+    assert_eq!(sw.len(), 1_000_000);
+    // Point i's values from i alone: row-major, the last key fastest.
+    let v = sw.values(123_456);
+    assert_eq!(v[0].as_float(), Some(124.0));
+    assert_eq!(v[1].as_float(), Some(457.0 * 0.01));
+    let p = sw.point(999_999).unwrap();
+    assert_eq!(p.file_name, "point_999999.h5");
+    assert_eq!(p.seed, 3 + 999_999);
+    assert_eq!(sw.seed(999_999), p.seed);
+
+    // One value too many: refused, naming the file, the grid and the bound.
+    std::fs::write(&file, big_grid(1001, 1000)).unwrap();
+    let msg = sweep::point_count(&file).unwrap_err().to_string();
+    assert_eq!(
+        msg,
+        format!(
+            "{}: `grid`: 1001 x 1000 = 1001000 points, more than the 1000000 a sweep may have: \
+             split it into several sweep files",
+            file.display()
+        )
+    );
+    input_error(run_sweep(&file, &out, Some(0), 1, false));
+    assert!(!out.exists());
+
+    // A bad value anywhere on an axis is found by the count, at its first point.
+    std::fs::write(&file, big_grid(1000, 1000).replace("1000.0]", "-1000.0]")).unwrap();
+    let msg = sweep::point_count(&file).unwrap_err().to_string();
+    assert!(
+        msg.contains("point 999000 (") && msg.contains("material.fvk"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn the_command_reports_progress_with_timestamps_and_an_eta() {
+    let _g = CHILD.write().unwrap_or_else(|e| e.into_inner());
+    let (_d, file, out) = setup(GRID);
+    let o = common::vesica()
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    let stamped = |l: &str| {
+        let b = l.as_bytes();
+        l.len() > 21
+            && b[..4].iter().all(u8::is_ascii_digit)
+            && b[4] == b'-'
+            && b[10] == b'T'
+            && b[19] == b'Z'
+            && l[20..].starts_with(" vesica sweep: ")
+    };
+    assert!(lines.iter().all(|l| stamped(l)), "{err}");
+    assert!(lines[0].contains("4 of 4 points to run"), "{err}");
+    let done: Vec<&&str> = lines
+        .iter()
+        .filter(|l| l.contains(" complete in "))
+        .collect();
+    assert_eq!(done.len(), 4, "{err}");
+    for (k, l) in done.iter().enumerate() {
+        assert!(
+            l.contains(&format!("[{}/4 points, elapsed ", k + 1)) && l.contains(", ETA "),
+            "{l}"
+        );
+    }
+    assert!(done[3].contains("ETA 0.0 s]"), "{}", done[3]);
+    // Timestamps in order.
+    let stamps: Vec<&str> = lines.iter().map(|l| &l[..20]).collect();
+    let sorted = {
+        let mut s = stamps.clone();
+        s.sort();
+        s
+    };
+    assert_eq!(stamps, sorted);
+    // `--count` prints the number alone.
+    let o = common::vesica()
+        .args(["sweep", file.to_str().unwrap(), "-o", "unused", "--count"])
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8_lossy(&o.stdout), "4\n");
 }

@@ -1,0 +1,216 @@
+//! What is on disk for a point, and what to do with it: skip a complete output made by
+//! the same scene, resume an interrupted one from its checkpoint, run afresh otherwise;
+//! never remove a file another process is writing.
+
+use std::path::Path;
+
+use crate::error::{InputError, RunError};
+use crate::io::checkpoint;
+use crate::io::h5::read_attr_str;
+use crate::scene::Scene;
+
+/// What is on disk for a point.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(super) enum OnDisk {
+    Missing,
+    /// Opened: its status, and whether its stored scene is the point's.
+    File {
+        status: String,
+        same_scene: bool,
+    },
+    Unreadable,
+    /// Locked by another process writing it (a running task of the same sweep?).
+    Busy,
+}
+
+/// What to do with a point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Plan {
+    Fresh,
+    Resume,
+    Skip,
+}
+
+/// Why a point cannot be planned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Refusal {
+    /// Another process has the output open for writing.
+    Busy,
+    /// Complete, but made by another scene, and no `--force`.
+    OtherScene,
+}
+
+/// Two scenes are the same when their fully resolved TOML is: unlike `==` on the
+/// values, NaN equals NaN here (a NaN that validation let through must not turn every
+/// complete point into "made by another scene").
+pub(super) fn same_scene(a: &Scene, b: &Scene) -> bool {
+    a == b || a.to_toml() == b.to_toml()
+}
+
+pub(super) fn inspect(path: &Path, scene: &Scene) -> OnDisk {
+    if !path.exists() {
+        return OnDisk::Missing;
+    }
+    let f = match hdf5::File::open(path) {
+        Ok(f) => f,
+        // HDF5's file lock: another process has the file open for writing.
+        Err(e) if e.to_string().contains("unable to lock file") => return OnDisk::Busy,
+        Err(_) => return OnDisk::Unreadable,
+    };
+    if read_attr_str(&f, "format").ok().as_deref() != Some(crate::io::writer::FORMAT) {
+        return OnDisk::Unreadable;
+    }
+    let status = read_attr_str(&f, "status").unwrap_or_default();
+    let same = read_attr_str(&f, "scene")
+        .ok()
+        .and_then(|t| crate::scene::parse(path, &t, &[]).ok())
+        .is_some_and(|s| same_scene(&s.scene, scene));
+    OnDisk::File {
+        status,
+        same_scene: same,
+    }
+}
+
+/// The plan for a point whose output is `on_disk`. `has_checkpoint`: the output's
+/// checkpoint exists. With `force`, a complete output of another scene is run again
+/// (without, it is refused); nothing else changes: a complete output of the same scene
+/// is still skipped and an interrupted one resumed.
+pub(super) fn decide(on_disk: &OnDisk, has_checkpoint: bool, force: bool) -> Result<Plan, Refusal> {
+    match on_disk {
+        // Even --force never removes a file another process is writing.
+        OnDisk::Busy => Err(Refusal::Busy),
+        OnDisk::Missing | OnDisk::Unreadable => Ok(Plan::Fresh),
+        OnDisk::File { status, same_scene } if status == "complete" => match (same_scene, force) {
+            (true, _) => Ok(Plan::Skip),
+            (false, true) => Ok(Plan::Fresh),
+            (false, false) => Err(Refusal::OtherScene),
+        },
+        OnDisk::File { same_scene, .. } => Ok(if *same_scene && has_checkpoint {
+            Plan::Resume
+        } else {
+            Plan::Fresh
+        }),
+    }
+}
+
+/// The plan for point `index` (output `output`), or the input error that refuses it.
+pub(super) fn plan_point(
+    file: &Path,
+    label: &str,
+    index: usize,
+    output: &Path,
+    scene: &Scene,
+    force: bool,
+) -> Result<Plan, InputError> {
+    let on_disk = inspect(output, scene);
+    let has_checkpoint = checkpoint::path_for(output, None).exists();
+    decide(&on_disk, has_checkpoint, force).map_err(|r| match r {
+        Refusal::Busy => InputError(format!(
+            "{}: point {index} ({label}): {} is open for writing in another process \
+             (a task of this sweep still running?): wait for it or stop it",
+            file.display(),
+            output.display()
+        )),
+        Refusal::OtherScene => InputError(format!(
+            "{}: point {index} ({label}): {} is complete but was made by another scene \
+             (was the sweep or its base scene changed?); use --force to re-run such points, \
+             or another output directory",
+            file.display(),
+            output.display()
+        )),
+    })
+}
+
+/// The summary's status of a point: the file's `status` attribute, or `missing`,
+/// `unreadable`, `busy`, `other-scene` (complete, but made by another scene).
+pub(super) fn status_word(on_disk: OnDisk) -> String {
+    match on_disk {
+        OnDisk::Missing => "missing".into(),
+        OnDisk::Unreadable => "unreadable".into(),
+        OnDisk::Busy => "busy".into(),
+        OnDisk::File { status, same_scene } if status == "complete" && !same_scene => {
+            "other-scene".into()
+        }
+        OnDisk::File { status, .. } => status,
+    }
+}
+
+/// Removes a stale output and its checkpoint before a fresh run.
+pub(super) fn remove_stale(output: &Path) -> Result<(), RunError> {
+    for p in [output.to_path_buf(), checkpoint::path_for(output, None)] {
+        if p.exists() {
+            std::fs::remove_file(&p).map_err(|e| {
+                RunError::Failed(format!("{}: cannot remove stale file: {e}", p.display()))
+            })?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(status: &str, same_scene: bool) -> OnDisk {
+        OnDisk::File {
+            status: status.into(),
+            same_scene,
+        }
+    }
+
+    #[test]
+    fn force_reruns_only_complete_points_of_another_scene() {
+        for force in [false, true] {
+            assert_eq!(
+                decide(&file("complete", true), false, force),
+                Ok(Plan::Skip)
+            );
+            assert_eq!(
+                decide(&file("interrupted", true), true, force),
+                Ok(Plan::Resume)
+            );
+            assert_eq!(
+                decide(&file("running", true), false, force),
+                Ok(Plan::Fresh)
+            );
+            assert_eq!(
+                decide(&file("interrupted", false), true, force),
+                Ok(Plan::Fresh)
+            );
+            assert_eq!(decide(&OnDisk::Missing, false, force), Ok(Plan::Fresh));
+            assert_eq!(decide(&OnDisk::Unreadable, true, force), Ok(Plan::Fresh));
+            assert_eq!(decide(&OnDisk::Busy, false, force), Err(Refusal::Busy));
+        }
+        assert_eq!(
+            decide(&file("complete", false), false, false),
+            Err(Refusal::OtherScene)
+        );
+        assert_eq!(
+            decide(&file("complete", false), false, true),
+            Ok(Plan::Fresh)
+        );
+    }
+
+    #[test]
+    fn a_nan_scene_is_its_own_scene() {
+        let text = "[mesh]\np = 2\nq = 1\n[material]\neps = 2.0\nkappa = 1.0\n";
+        let mut a = crate::scene::parse(Path::new("a.toml"), text, &[])
+            .unwrap()
+            .scene;
+        a.energy.theta_c_deg = f64::NAN;
+        let b = a.clone();
+        assert!(a != b, "== says NaN differs");
+        assert!(same_scene(&a, &b));
+        let mut c = a.clone();
+        c.material.eps = Some(3.0);
+        assert!(!same_scene(&a, &c));
+    }
+
+    #[test]
+    fn status_words() {
+        assert_eq!(status_word(file("complete", false)), "other-scene");
+        assert_eq!(status_word(file("complete", true)), "complete");
+        assert_eq!(status_word(file("interrupted", false)), "interrupted");
+        assert_eq!(status_word(OnDisk::Busy), "busy");
+    }
+}

@@ -1,0 +1,317 @@
+//! Running a sweep: validate and plan every point to run before touching anything,
+//! then run the points `jobs` at a time (each through `crate::run`, quiet), report
+//! progress, and write the summary.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use super::disk::{plan_point, remove_stale, Plan};
+use super::plan::{open, Sweep};
+use super::progress::{duration_text, SweepProgress};
+use super::summary::{read_row, write_summary};
+use super::{Action, Point, PointReport, SweepReport};
+use crate::error::{InputError, RunError};
+use crate::run::{Progress, RunOptions};
+
+/// How to run a sweep (the command line's options).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SweepOptions {
+    /// Run only this point (a SLURM job-array task).
+    pub task_index: Option<usize>,
+    /// Points run at the same time (>= 1).
+    pub jobs: usize,
+    /// Also re-run points whose complete output was made by another scene.
+    pub force: bool,
+    /// `Auto`: a timestamped line per finished point with the overall progress and ETA
+    /// on stderr (above a progress bar on a terminal); `Quiet`: nothing.
+    pub progress: Progress,
+}
+
+/// [`run_sweep_with`] with progress lines on stderr (`Progress::Auto`).
+pub fn run_sweep(
+    file: &Path,
+    dir: &Path,
+    task_index: Option<usize>,
+    jobs: usize,
+    force: bool,
+) -> Result<SweepReport, RunError> {
+    run_sweep_with(
+        file,
+        dir,
+        &SweepOptions {
+            task_index,
+            jobs,
+            force,
+            progress: Progress::Auto,
+        },
+    )
+}
+
+/// Runs a sweep: every point (or, with `task_index = Some(i)`, only point i, for a SLURM
+/// job array) into `dir/point_<i>.h5`, `jobs` points at a time, each through
+/// `crate::run::run` (quiet).
+///
+/// Before anything runs or is created, the sweep's scenes are validated (an error names
+/// the sweep file, the point and the key: `RunError::Input`, exit code 2): every point
+/// without `task_index`; with it, the task's point and every value of every key at its
+/// first point ([`Sweep::first_occurrences`]), so a task of a large array does not
+/// parse the whole grid. Then the existing outputs of the points to run are looked at:
+/// a complete one made by the same scene is skipped, a complete one made by another
+/// scene is an input error (with `force`: run again), an incomplete one is resumed from
+/// its checkpoint when it has one and its scene is the point's, otherwise removed (with
+/// its checkpoint) and run afresh. `force` changes nothing else: complete points of the
+/// same scene are still skipped and interrupted ones resumed. A resume refused by
+/// `crate::run::resume` (a damaged checkpoint) falls back to a fresh run. An output that
+/// another process has open for writing (HDF5's file lock: a task still running) is an
+/// input error, even with `force`: it is never removed under a running writer.
+///
+/// Then `dir/summary.csv` and `dir/summary.h5` are written (atomically), one row per
+/// point: always without `task_index`; with it, only once every point of the sweep is
+/// complete (so the last task of a job array writes it).
+///
+/// A point that fails does not stop the others; the summary is still written (the
+/// point's status says what its file holds) and the call returns `RunError::Failed`
+/// naming the failed points. On SIGINT/SIGTERM the running points checkpoint, no new
+/// point starts, no summary is written, and the first `RunError::Interrupted` is
+/// returned: running the same sweep again resumes them.
+pub fn run_sweep_with(
+    file: &Path,
+    dir: &Path,
+    opts: &SweepOptions,
+) -> Result<SweepReport, RunError> {
+    let started = Instant::now();
+    let SweepOptions {
+        task_index,
+        jobs,
+        force,
+        progress,
+    } = *opts;
+    if jobs == 0 {
+        return Err(InputError("--jobs: must be >= 1".into()).into());
+    }
+    let sweep = open(file)?;
+    let n = sweep.len();
+    if let Some(i) = task_index {
+        if i >= n {
+            return Err(InputError(format!(
+                "{}: --task-index {i}: the sweep has {n} points (0 to {})",
+                file.display(),
+                n - 1
+            ))
+            .into());
+        }
+    }
+    if dir.exists() && !dir.is_dir() {
+        return Err(InputError(format!("{}: not a directory", dir.display())).into());
+    }
+
+    // Validate every point to run (all of them without a task index) and decide what
+    // to do with each, before touching anything. A validation error anywhere comes
+    // before a refusal of an existing output.
+    let mine: Box<dyn Iterator<Item = usize>> = match task_index {
+        Some(i) => Box::new(std::iter::once(i)),
+        None => Box::new(0..n),
+    };
+    let mut plans: Vec<(usize, Plan)> = Vec::new();
+    let mut refusal: Option<InputError> = None;
+    for i in mine {
+        let p = sweep.point(i)?;
+        if refusal.is_some() {
+            continue;
+        }
+        let output = dir.join(&p.file_name);
+        match plan_point(
+            file,
+            &p.label(&sweep.keys),
+            i,
+            &output,
+            &p.scene.scene,
+            force,
+        ) {
+            Ok(plan) => plans.push((i, plan)),
+            Err(e) => refusal = Some(e),
+        }
+    }
+    if let Some(e) = refusal {
+        return Err(e.into());
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| InputError(format!("{}: cannot create directory: {e}", dir.display())))?;
+
+    let mut actions: Vec<Action> = vec![Action::NotMine; n];
+    let mut queue: Vec<(usize, Plan)> = Vec::with_capacity(plans.len());
+    for &(i, plan) in &plans {
+        if plan == Plan::Skip {
+            actions[i] = Action::Skipped;
+        } else {
+            queue.push((i, plan));
+        }
+    }
+    let reporter = SweepProgress::new(progress, queue.len());
+    let resumes = queue.iter().filter(|q| q.1 == Plan::Resume).count();
+    reporter.line(&format!(
+        "{}: {} of {n} points to run ({resumes} to resume), {} complete already, {} at a time",
+        file.display(),
+        queue.len(),
+        plans.len() - queue.len(),
+        jobs.min(queue.len()).max(1)
+    ));
+    let results = run_queue(&sweep, dir, &queue, jobs, &reporter);
+    reporter.finish();
+
+    let mut errors: Vec<(usize, RunError)> = Vec::new();
+    for (i, r) in results {
+        match r {
+            Ok(a) => actions[i] = a,
+            Err(e) => {
+                actions[i] = Action::Failed;
+                errors.push((i, e));
+            }
+        }
+    }
+    if let Some(pos) = errors
+        .iter()
+        .position(|(_, e)| matches!(e, RunError::Interrupted { .. }))
+    {
+        return Err(errors.swap_remove(pos).1);
+    }
+
+    let mut rows: Vec<PointReport> = (0..n)
+        .map(|i| read_row(&sweep, i, dir, actions[i]))
+        .collect();
+    for (i, e) in &errors {
+        rows[*i].error = Some(e.to_string().replace('\n', " "));
+    }
+    let all_complete = rows.iter().all(|r| r.complete());
+    let summary = if task_index.is_none() || all_complete {
+        Some(write_summary(&sweep, dir, &rows)?)
+    } else {
+        None
+    };
+    let report = SweepReport {
+        file: file.to_path_buf(),
+        dir: dir.to_path_buf(),
+        keys: sweep.keys.clone(),
+        points: rows,
+        summary,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    };
+    if !errors.is_empty() {
+        let list = errors
+            .iter()
+            .map(|(i, e)| format!("point {i}: {}", e.to_string().replace('\n', " ")))
+            .collect::<Vec<_>>()
+            .join("; ");
+        let msg = format!(
+            "{}: {} of {} points failed ({list}){}",
+            file.display(),
+            errors.len(),
+            plans.len(),
+            if report.summary.is_some() {
+                "; the summary lists every point's status"
+            } else {
+                ""
+            }
+        );
+        // An input error found only while running (rare: validation is up front) keeps
+        // its exit code.
+        return Err(
+            if errors.iter().all(|(_, e)| matches!(e, RunError::Input(_))) {
+                InputError(msg).into()
+            } else {
+                RunError::Failed(msg)
+            },
+        );
+    }
+    Ok(report)
+}
+
+/// Runs the queue `jobs` points at a time; the results in index order. After an
+/// interrupt no new point starts.
+fn run_queue(
+    sweep: &Sweep,
+    dir: &Path,
+    queue: &[(usize, Plan)],
+    jobs: usize,
+    reporter: &SweepProgress,
+) -> Vec<(usize, Result<Action, RunError>)> {
+    let next = AtomicUsize::new(0);
+    let interrupted = AtomicBool::new(false);
+    let results: Mutex<Vec<(usize, Result<Action, RunError>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(queue.len()) {
+            s.spawn(|| loop {
+                if interrupted.load(Ordering::SeqCst) {
+                    break;
+                }
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&(i, plan)) = queue.get(k) else {
+                    break;
+                };
+                let t0 = Instant::now();
+                // Validated before: only a file changed since (an `[initial]`) fails here.
+                let r = sweep
+                    .point(i)
+                    .map_err(RunError::from)
+                    .and_then(|p| run_point(&p, &dir.join(&p.file_name), plan).map(|a| (p, a)));
+                let label = || {
+                    sweep
+                        .keys
+                        .iter()
+                        .zip(sweep.values(i))
+                        .map(|(k, v)| format!("{k}={v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                let r = match r {
+                    Ok((_, a)) => {
+                        let what = if a == Action::Resumed {
+                            "resumed and complete"
+                        } else {
+                            "complete"
+                        };
+                        let took = duration_text(t0.elapsed().as_secs_f64());
+                        reporter.point_done(i, &label(), &format!("{what} in {took}"));
+                        Ok(a)
+                    }
+                    Err(e @ RunError::Interrupted { .. }) => {
+                        interrupted.store(true, Ordering::SeqCst);
+                        Err(e)
+                    }
+                    Err(e) => {
+                        let msg = e.to_string().replace('\n', " ");
+                        reporter.point_done(i, &label(), &format!("FAILED: {msg}"));
+                        Err(e)
+                    }
+                };
+                results
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((i, r));
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    results.sort_by_key(|r| r.0);
+    results
+}
+
+fn run_point(p: &Point, output: &Path, plan: Plan) -> Result<Action, RunError> {
+    if plan == Plan::Resume {
+        match crate::run::resume(output, Progress::Quiet) {
+            Ok(_) => return Ok(Action::Resumed),
+            // A checkpoint that cannot be continued: start the point again.
+            Err(RunError::Input(_)) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    remove_stale(output)?;
+    let opts = RunOptions {
+        output: output.to_path_buf(),
+        force: false,
+        progress: Progress::Quiet,
+    };
+    crate::run::run(&p.scene, &opts).map(|_| Action::Ran)
+}
