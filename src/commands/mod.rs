@@ -33,7 +33,7 @@ pub fn export(
 
 /// `vesica analyze`: measures a slot, prints the report (text or JSON), stores it.
 pub fn analyze(file: &Path, slot: usize, json: bool, write: bool) -> Result<ExitCode, RunError> {
-    let report = crate::analysis::analyze_file(file, slot, write)?;
+    let report = crate::io::analysis::analyze_file(file, slot, write)?;
     if json {
         println!(
             "{}",
