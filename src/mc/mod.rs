@@ -1,7 +1,10 @@
 //! Monte Carlo moves on one shell: the displacement of a random vertex and the swap of
 //! the types of a random unlike pair, each accepted by Metropolis (T = 0: downhill or
-//! level only). One `VesicleChain` owns its RNG stream, so chains are independent of the
-//! thread that runs them.
+//! level only), and optionally a hybrid Monte Carlo trajectory of all vertices after
+//! every few sweeps (`hmc`). One `VesicleChain` owns its RNG stream, so chains are
+//! independent of the thread that runs them.
+
+pub mod hmc;
 
 use std::sync::Arc;
 
@@ -12,6 +15,8 @@ use crate::mesh::Vec3;
 use crate::model::{Displacement, Energies, Material, Model, Term};
 use crate::sampler::Chain;
 use crate::state::Shell;
+
+pub use hmc::{HmcParams, HmcState, StepAdaptation, Trajectory};
 
 /// Metropolis acceptance of an energy change at temperature t. A NaN change is never
 /// accepted; at t = 0 only dE <= 0 is.
@@ -56,6 +61,9 @@ impl Counter {
 pub struct MoveStats {
     pub displacement: Counter,
     pub swap: Counter,
+    /// Hybrid Monte Carlo trajectories (absent from checkpoints written before HMC).
+    #[serde(default)]
+    pub hmc: Counter,
 }
 
 /// Picks unlike pairs uniformly: a type pair with probability n_a n_b / sum, then a
@@ -137,6 +145,10 @@ pub struct VesicleChain<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
     swapper: TypeSwapper,
     /// Scratch for the proposed move (new star normals), reused by every move.
     scratch: Displacement,
+    /// Sweeps this chain has done (decides when an HMC trajectory is due).
+    pub sweeps: u64,
+    /// Hybrid Monte Carlo, when enabled: its state and its buffers (allocated once).
+    hmc: Option<Box<hmc::Hmc>>,
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
@@ -158,6 +170,112 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             stats: MoveStats::default(),
             swapper,
             scratch: Displacement::default(),
+            sweeps: 0,
+            hmc: None,
+        }
+    }
+
+    /// Enables HMC trajectories (`params` must pass `HmcParams::check`). For a fresh
+    /// chain: a chain rebuilt by `from_state` already carries its HMC state.
+    pub fn with_hmc(mut self, params: HmcParams) -> Self {
+        self.set_hmc(Some(hmc::HmcState::new(params)));
+        self
+    }
+
+    fn set_hmc(&mut self, state: Option<HmcState>) {
+        if let Some(p) = state.as_ref().map(|s| s.params) {
+            assert!(
+                p.check().is_ok(),
+                "invalid HMC parameters {p:?}: {:?}",
+                p.check()
+            );
+        }
+        self.hmc = state.map(|state| {
+            Box::new(hmc::Hmc {
+                state,
+                buf: hmc::HmcBuffers::new(self.shell.x.len(), self.model.mesh.triangles.len()),
+            })
+        });
+    }
+
+    /// The HMC state (parameters, the step in use, the adaptation), if enabled.
+    pub fn hmc(&self) -> Option<&HmcState> {
+        self.hmc.as_ref().map(|h| &h.state)
+    }
+
+    /// The leapfrog step in use, if HMC is enabled.
+    pub fn hmc_dt(&self) -> Option<f64> {
+        self.hmc().map(|h| h.dt)
+    }
+
+    /// One HMC trajectory at temperature t with the current step (no adaptation; a
+    /// sweep calls this when a trajectory is due). On rejection positions and cached
+    /// normals are restored bit for bit; on acceptance the running energy is the fresh
+    /// energy of the new configuration. Panics if HMC is not enabled.
+    pub fn hmc_trajectory(&mut self, t: f64) -> Trajectory {
+        let h = self
+            .hmc
+            .as_deref_mut()
+            .expect("hmc_trajectory on a chain without HMC (use with_hmc)");
+        let (dt, steps) = (h.state.dt, h.state.params.steps);
+        let b = &mut h.buf;
+        b.x0.copy_from_slice(&self.shell.x);
+        b.normals0.copy_from_slice(&self.shell.normals);
+        let e0 = self.model.energies(&self.shell);
+        hmc::draw_momenta(&mut self.rng, &mut b.p, t);
+        let k0 = hmc::kinetic(&b.p);
+        hmc::leapfrog(
+            &self.model,
+            &mut self.shell,
+            &mut b.p,
+            &mut b.grad,
+            &mut b.scratch,
+            steps,
+            dt,
+        );
+        let e1 = self.model.energies(&self.shell);
+        let delta_e = e1.total() - e0.total();
+        let delta_h = delta_e + (hmc::kinetic(&b.p) - k0);
+        let (accepted, acceptance) = hmc::accept(delta_e, delta_h, t, &mut self.rng);
+        self.stats.hmc.tried += 1;
+        if accepted {
+            self.energy = e1;
+            self.stats.hmc.accepted += 1;
+        } else {
+            self.shell.x.copy_from_slice(&b.x0);
+            self.shell.normals.copy_from_slice(&b.normals0);
+        }
+        Trajectory {
+            delta_e,
+            delta_h,
+            acceptance,
+            accepted,
+            dt,
+        }
+    }
+
+    /// The trajectory due after a sweep, with the burn-in adaptation of dt.
+    #[inline(never)]
+    fn scheduled_trajectory(&mut self, t: f64) {
+        let sweeps = self.sweeps;
+        let h = self.hmc.as_deref().expect("called only with HMC");
+        let adapting = !h.state.frozen && sweeps <= h.state.params.adapt_sweeps;
+        let tr = self.hmc_trajectory(t);
+        let h = self.hmc.as_deref_mut().expect("called only with HMC");
+        if adapting {
+            let target = h.state.params.target_acceptance;
+            h.state.dt = h.state.adaptation.update(tr.acceptance, target);
+        }
+    }
+
+    /// Ends the burn-in: dt is fixed at the adaptation's average from here on.
+    #[inline(never)]
+    fn freeze_hmc(&mut self) {
+        if let Some(h) = self.hmc.as_deref_mut() {
+            if h.state.adaptation.count > 0 {
+                h.state.dt = h.state.adaptation.final_dt();
+            }
+            h.state.frozen = true;
         }
     }
 
@@ -225,6 +343,12 @@ pub struct ChainState {
     pub step: f64,
     pub stats: MoveStats,
     pub swapper: TypeSwapper,
+    /// Sweeps done by the chain (absent from checkpoints written before HMC: 0).
+    #[serde(default)]
+    pub sweeps: u64,
+    /// HMC state when enabled (absent from older checkpoints: disabled).
+    #[serde(default)]
+    pub hmc: Option<HmcState>,
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
@@ -237,6 +361,8 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             step: self.step,
             stats: self.stats,
             swapper: self.swapper.clone(),
+            sweeps: self.sweeps,
+            hmc: self.hmc().cloned(),
         }
     }
 
@@ -244,7 +370,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
     pub fn from_state(model: Arc<Model<M, B, L, P>>, st: ChainState) -> Self {
         let x = st.x.iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect();
         let shell = Shell::new(&model.mesh, x, st.types);
-        VesicleChain {
+        let mut chain = VesicleChain {
             model,
             shell,
             energy: st.energy,
@@ -253,7 +379,11 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             stats: st.stats,
             swapper: st.swapper,
             scratch: Displacement::default(),
-        }
+            sweeps: st.sweeps,
+            hmc: None,
+        };
+        chain.set_hmc(st.hmc);
+        chain
     }
 }
 
@@ -266,6 +396,20 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Chain for VesicleChain<M, 
         for _ in 0..self.shell.x.len() {
             self.displacement_move(t);
             self.swap_move(t);
+        }
+        self.sweeps += 1;
+        // One branch per sweep when HMC is off.
+        if let Some(h) = self.hmc.as_deref() {
+            let (due, freeze) = (
+                self.sweeps.is_multiple_of(h.state.params.every),
+                !h.state.frozen && self.sweeps >= h.state.params.adapt_sweeps,
+            );
+            if due {
+                self.scheduled_trajectory(t);
+            }
+            if freeze {
+                self.freeze_hmc();
+            }
         }
     }
 }
