@@ -2,6 +2,7 @@
 //! sampled distribution (equipartition, agreement with the local moves under the
 //! non-smooth critical-angle bending), exact downhill acceptance at T = 0, and
 //! bit-for-bit continuation from a checkpointed state.
+#![allow(clippy::needless_range_loop)]
 
 use std::sync::Arc;
 
@@ -16,9 +17,21 @@ use vesica::state::Shell;
 
 type SmoothModel = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;
 
-fn model<L: BendLaw>(p: u32, q: u32, eps: f64, kappa: f64, law: L) -> Arc<Model<Uniform, Bend<L>, Absent, Absent>> {
+fn model<L: BendLaw>(
+    p: u32,
+    q: u32,
+    eps: f64,
+    kappa: f64,
+    law: L,
+) -> Arc<Model<Uniform, Bend<L>, Absent, Absent>> {
     let mesh = Arc::new(Mesh::icosadeltahedron(p, q));
-    Arc::new(Model::new(mesh, Uniform::new(eps, kappa), Bend(law), Absent, Absent))
+    Arc::new(Model::new(
+        mesh,
+        Uniform::new(eps, kappa),
+        Bend(law),
+        Absent,
+        Absent,
+    ))
 }
 
 fn sphere<M: Material, B: Term<M>>(model: &Model<M, B, Absent, Absent>) -> Shell {
@@ -63,7 +76,11 @@ fn batch_mean(xs: &[f64], batches: usize) -> (f64, f64) {
 }
 
 /// A generic, slightly thermal shape: the sphere after a few local sweeps at t.
-fn thermal<M: Material, B: Term<M>>(m: &Arc<Model<M, B, Absent, Absent>>, t: f64, seed: u64) -> Shell {
+fn thermal<M: Material, B: Term<M>>(
+    m: &Arc<Model<M, B, Absent, Absent>>,
+    t: f64,
+    seed: u64,
+) -> Shell {
     let mut chain = VesicleChain::new(m.clone(), sphere(m), 1, stream(seed, 1), 1.2 * t.sqrt());
     for _ in 0..50 {
         chain.sweep(t);
@@ -72,7 +89,10 @@ fn thermal<M: Material, B: Term<M>>(m: &Arc<Model<M, B, Absent, Absent>>, t: f64
 }
 
 fn max_distance(a: &[Vec3], b: &[Vec3]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max)
 }
 
 /// Forward, momenta reversed, the same steps back: the start again, to rounding.
@@ -109,10 +129,10 @@ fn energy_error_shrinks_like_dt_squared() {
     let t = 1e-3;
     let s0 = thermal(&m, t, 11);
     let n = s0.x.len();
-    let total_time = 1.6;
+    let total_time: f64 = 1.6;
     let mut errors = Vec::new();
     for dt in [0.04, 0.02, 0.01] {
-        let steps = (total_time / dt as f64).round() as u32;
+        let steps = (total_time / dt).round() as u32;
         let mut sum = 0.0;
         for j in 0..4 {
             let mut s = s0.clone();
@@ -128,6 +148,298 @@ fn energy_error_shrinks_like_dt_squared() {
     }
     for k in 0..2 {
         let ratio = errors[k] / errors[k + 1];
-        assert!((2.5..=6.0).contains(&ratio), "halving dt divided |dH| by {ratio}");
+        assert!(
+            (2.5..=6.0).contains(&ratio),
+            "halving dt divided |dH| by {ratio}"
+        );
+    }
+}
+
+/// <E - E_min> / ((3N - 6) T / 2) and its batch-means standard error over `samples`
+/// trajectories after a burn-in, `trajectory` doing one trajectory and returning E.
+fn equipartition_ratio(
+    n: usize,
+    t: f64,
+    e_min: f64,
+    samples: usize,
+    mut trajectory: impl FnMut() -> f64,
+) -> (f64, f64) {
+    for _ in 0..200 {
+        trajectory();
+    }
+    let xs: Vec<f64> = (0..samples).map(|_| trajectory() - e_min).collect();
+    let (m, se) = batch_mean(&xs, 40);
+    let expected = (3 * n - 6) as f64 * t / 2.0;
+    (m / expected, se / expected)
+}
+
+#[test]
+fn hmc_alone_follows_equipartition() {
+    let m = model(3, 0, 2.0, 1.0, SeungNelson);
+    let (shell, e_min) = minimum(&m);
+    let n = shell.x.len();
+    let t = 1e-6;
+    let (steps, dt) = (20, 0.15);
+    let mut chain = VesicleChain::new(m.clone(), shell.clone(), 1, stream(3, 1), 0.0)
+        .with_hmc(params(steps, dt));
+    let (ratio, se) = equipartition_ratio(n, t, e_min, 4000, || {
+        chain.hmc_trajectory(t);
+        chain.energy.total()
+    });
+    let acc = chain.stats.hmc.rate();
+    println!("HMC: ratio {ratio:.4} +- {se:.4}, acceptance {acc:.3}");
+    assert!((0.5..0.98).contains(&acc), "acceptance {acc}");
+    assert!(
+        (ratio - 1.0).abs() < 4.0 * se && se < 0.02,
+        "ratio {ratio} +- {se}"
+    );
+    let (_, drift) = chain.resync();
+    assert!(drift.abs() < 1e-12, "{drift}");
+
+    // The same trajectories accepted on dE alone (dK dropped), from the equilibrated
+    // configuration: they sample the wrong law (they drift down to the minimum).
+    let mut s = chain.shell.clone();
+    let mut rng = stream(3, 2);
+    let (mut p, mut g, mut scratch) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n], Vec::new());
+    let mut e = m.energies(&s).total();
+    let (wrong, wrong_se) = equipartition_ratio(n, t, e_min, 4000, || {
+        let keep = s.clone();
+        draw_momenta(&mut rng, &mut p, t);
+        leapfrog(&m, &mut s, &mut p, &mut g, &mut scratch, steps, dt);
+        let e1 = m.energies(&s).total();
+        if vesica::mc::metropolis(e1 - e, t, &mut rng) {
+            e = e1;
+        } else {
+            s = keep;
+        }
+        e
+    });
+    println!("dK dropped: ratio {wrong:.4} +- {wrong_se:.4}");
+    assert!(
+        (wrong - 1.0).abs() > 10.0 * wrong_se.max(se),
+        "a wrong acceptance passed: {wrong} +- {wrong_se}"
+    );
+}
+
+/// Batch means of the stretch and bend energies over `count` steps after `burn`.
+fn stretch_and_bend(
+    chain: &mut CritChain,
+    burn: usize,
+    count: usize,
+    mut step: impl FnMut(&mut CritChain),
+) -> [(f64, f64); 2] {
+    for _ in 0..burn {
+        step(chain);
+    }
+    let (mut s, mut b) = (Vec::with_capacity(count), Vec::with_capacity(count));
+    for _ in 0..count {
+        step(chain);
+        s.push(chain.energy.stretch);
+        b.push(chain.energy.bend);
+    }
+    [batch_mean(&s, 20), batch_mean(&b, 20)]
+}
+
+#[test]
+fn hmc_and_local_moves_agree_with_critical_angle_bending() {
+    // (2,0), theta_c = 12 deg: at T = 0.01 about a quarter of the edges are past the
+    // kink at any time, at T = 0.02 about nine in ten (the shell crumples in between,
+    // where both samplers mix too slowly for a short test).
+    let m = model(2, 0, 2.0, 1.0, Critical::from_degrees(12.0));
+    let mut means = Vec::new();
+    for (k, t) in [0.01f64, 0.02].into_iter().enumerate() {
+        let seed = 20 + k as u64;
+        // A common equilibrated start and an adapted dt, from the mixed chain.
+        let mut mixed = VesicleChain::new(m.clone(), sphere(&m), 1, stream(seed, 1), t.sqrt())
+            .with_hmc(HmcParams {
+                adapt_sweeps: 1000,
+                ..params(20, 0.1)
+            });
+        for _ in 0..2000 {
+            mixed.sweep(t);
+        }
+        let dt = mixed.hmc_dt().unwrap();
+        let mut local =
+            VesicleChain::new(m.clone(), mixed.shell.clone(), 1, stream(seed, 2), t.sqrt());
+        let mut hmc = VesicleChain::new(m.clone(), mixed.shell.clone(), 1, stream(seed, 3), 0.0)
+            .with_hmc(params(20, dt));
+        let by_local = stretch_and_bend(&mut local, 5000, 100_000, |c| c.sweep(t));
+        let by_hmc = stretch_and_bend(&mut hmc, 1000, 20_000, |c| {
+            c.hmc_trajectory(t);
+        });
+        assert_eq!(hmc.stats.displacement.tried, 0);
+        let acc = hmc.stats.hmc.rate();
+        assert!((0.4..0.95).contains(&acc), "HMC acceptance {acc}");
+        for (name, l, h) in [
+            ("stretch", by_local[0], by_hmc[0]),
+            ("bend", by_local[1], by_hmc[1]),
+        ] {
+            let se = (l.1 * l.1 + h.1 * h.1).sqrt();
+            println!(
+                "T = {t}: {name} local {:.5} +- {:.5}, HMC {:.5} +- {:.5} ({:.1} se), acceptance {acc:.2}, dt {dt:.3}",
+                l.0, l.1, h.0, h.1, (l.0 - h.0) / se
+            );
+            assert!(
+                (l.0 - h.0).abs() < 5.0 * se,
+                "T = {t}: {name} {l:?} (local) vs {h:?} (HMC)"
+            );
+        }
+        means.push([by_local, by_hmc]);
+    }
+    // Both samplers resolve the temperature: the two temperatures differ by far more.
+    for term in 0..2 {
+        for sampler in 0..2 {
+            let (a, b) = (means[0][sampler][term], means[1][sampler][term]);
+            let se = (a.1 * a.1 + b.1 * b.1).sqrt();
+            assert!((b.0 - a.0).abs() > 50.0 * se, "term {term}: {a:?} vs {b:?}");
+        }
+    }
+}
+
+#[test]
+fn zero_temperature_accepts_only_downhill() {
+    let m = model(3, 0, 2.0, 1.0, Critical::from_degrees(12.0));
+    let start = thermal(&m, 1e-2, 5);
+    let mut chain =
+        VesicleChain::new(m.clone(), start, 1, stream(5, 2), 0.0).with_hmc(params(10, 0.1));
+    let mut e = chain.energy.total();
+    let e_start = e;
+    for _ in 0..200 {
+        let before = chain.shell.clone();
+        let tr = chain.hmc_trajectory(0.0);
+        let now = chain.energy.total();
+        assert!(now <= e, "the energy rose from {e} to {now} at T = 0");
+        if tr.accepted {
+            assert!(tr.delta_e <= 0.0);
+            assert_eq!(now, m.energies(&chain.shell).total());
+        } else {
+            // Restored bit for bit.
+            assert_eq!(chain.shell, before);
+        }
+        e = now;
+    }
+    let s = chain.stats.hmc;
+    println!(
+        "T = 0: E {e_start:.5} -> {e:.5}, accepted {} of {}",
+        s.accepted, s.tried
+    );
+    assert!(s.accepted > 10 && e < e_start);
+}
+
+type CritChain = VesicleChain<Uniform, Bend<Critical>, Absent, Absent>;
+
+fn same_bits(a: &ChainState, b: &ChainState) -> bool {
+    let bits = |s: &ChainState| -> Vec<u64> { s.x.iter().flatten().map(|v| v.to_bits()).collect() };
+    a == b && bits(a) == bits(b)
+}
+
+#[test]
+fn checkpointed_chain_continues_bit_for_bit() {
+    let m = model(3, 0, 2.0, 1.0, Critical::from_degrees(12.0));
+    let t = 1e-2;
+    let hp = HmcParams {
+        every: 3,
+        steps: 10,
+        dt: 0.05,
+        target_acceptance: 0.7,
+        adapt_sweeps: 60,
+    };
+    let mut a: CritChain =
+        VesicleChain::new(m.clone(), sphere(&m), 1, stream(9, 1), 0.1).with_hmc(hp);
+    for _ in 0..40 {
+        a.sweep(t);
+    }
+    // Mid-adaptation, through the checkpoint's JSON.
+    let json = serde_json::to_string(&a.state()).unwrap();
+    let mut b: CritChain =
+        VesicleChain::from_state(m.clone(), serde_json::from_str(&json).unwrap());
+    assert!(same_bits(&a.state(), &b.state()));
+    let mut dts = Vec::new();
+    for _ in 0..80 {
+        a.sweep(t);
+        b.sweep(t);
+        dts.push(a.hmc_dt().unwrap());
+    }
+    assert!(
+        same_bits(&a.state(), &b.state()),
+        "the rebuilt chain diverged"
+    );
+    assert_eq!(a.sweeps, 120);
+    assert_eq!(a.stats.hmc.tried, 40);
+    let h = a.hmc().unwrap();
+    assert!(h.frozen && h.adaptation.count == 20, "{h:?}");
+    // Frozen after sweep 60 (index 19 of dts): dt constant from there on.
+    assert!(dts[19..].iter().all(|&d| d == dts[19]), "{dts:?}");
+    assert_ne!(dts[19], hp.dt);
+}
+
+#[test]
+fn checkpoints_without_hmc_fields_still_load() {
+    let m = model(2, 0, 2.0, 1.0, Critical::from_degrees(12.0));
+    let mut a: CritChain = VesicleChain::new(m.clone(), sphere(&m), 1, stream(4, 1), 0.1);
+    for _ in 0..5 {
+        a.sweep(1e-2);
+    }
+    let mut v = serde_json::to_value(a.state()).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o.remove("sweeps").unwrap();
+    o.remove("hmc").unwrap();
+    o.get_mut("stats")
+        .unwrap()
+        .as_object_mut()
+        .unwrap()
+        .remove("hmc")
+        .unwrap();
+    let st: ChainState = serde_json::from_value(v).unwrap();
+    assert_eq!(st.sweeps, 0);
+    assert!(st.hmc.is_none());
+    let mut b: CritChain = VesicleChain::from_state(m, st);
+    a.sweeps = 0;
+    a.sweep(1e-2);
+    b.sweep(1e-2);
+    assert!(same_bits(&a.state(), &b.state()));
+}
+
+#[test]
+fn burn_in_adapts_dt_towards_the_target_then_freezes() {
+    let m = model(3, 0, 2.0, 1.0, SeungNelson);
+    let t = 1e-3;
+    for (dt0, target) in [(0.005, 0.7), (0.5, 0.8)] {
+        let hp = HmcParams {
+            every: 1,
+            steps: 10,
+            dt: dt0,
+            target_acceptance: target,
+            adapt_sweeps: 400,
+        };
+        let mut chain: VesicleChain<_, _, _, _> = VesicleChain::new(
+            m.clone(),
+            thermal(&m, t, 3),
+            1,
+            stream(3, 4),
+            1.2 * t.sqrt(),
+        )
+        .with_hmc(hp);
+        for _ in 0..400 {
+            chain.sweep(t);
+        }
+        let dt = chain.hmc_dt().unwrap();
+        assert!(chain.hmc().unwrap().frozen);
+        let before = chain.stats.hmc;
+        let mut sum_a = 0.0;
+        for _ in 0..400 {
+            sum_a += chain.hmc_trajectory(t).acceptance;
+        }
+        assert_eq!(chain.hmc_dt(), Some(dt));
+        let rate = chain.stats.hmc.since(&before).rate();
+        println!(
+            "dt {dt0} -> {dt:.4}: acceptance {rate:.3} (mean probability {:.3}), target {target}",
+            sum_a / 400.0
+        );
+        assert!(
+            (sum_a / 400.0 - target).abs() < 0.1,
+            "mean acceptance {} for target {target}",
+            sum_a / 400.0
+        );
     }
 }

@@ -18,6 +18,9 @@ use crate::mesh::Vec3;
 use crate::model::{Material, Model, Term};
 use crate::state::Shell;
 
+/// Each trajectory uses dt (1 + DT_JITTER u), u uniform in [-1, 1).
+pub const DT_JITTER: f64 = 0.2;
+
 /// What a scene's `[sampler.hmc]` table says.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HmcParams {
@@ -168,7 +171,7 @@ pub struct Trajectory {
     /// min(1, exp(-dH/T)) (0 for a NaN dH; at T = 0, 1 if dE <= 0 else 0).
     pub acceptance: f64,
     pub accepted: bool,
-    /// The step used.
+    /// The step used (the chain's dt with this trajectory's jitter).
     pub dt: f64,
 }
 

@@ -217,7 +217,11 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             .hmc
             .as_deref_mut()
             .expect("hmc_trajectory on a chain without HMC (use with_hmc)");
-        let (dt, steps) = (h.state.dt, h.state.params.steps);
+        let steps = h.state.params.steps;
+        // The step is jittered per trajectory (independently of the state, so detailed
+        // balance holds): with a fixed trajectory time, modes whose period divides it
+        // would come back to where they started and never equilibrate.
+        let dt = h.state.dt * (1.0 + hmc::DT_JITTER * (2.0 * self.rng.random::<f64>() - 1.0));
         let b = &mut h.buf;
         b.x0.copy_from_slice(&self.shell.x);
         b.normals0.copy_from_slice(&self.shell.normals);
