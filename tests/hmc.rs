@@ -443,3 +443,35 @@ fn burn_in_adapts_dt_towards_the_target_then_freezes() {
         );
     }
 }
+
+/// Not a check: the adapted dt and acceptance on the large shell, to choose
+/// `[sampler.hmc]` defaults. cargo test --release --test hmc -- --ignored --nocapture
+#[test]
+#[ignore]
+fn adapted_dt_at_n_6042() {
+    let m = model(18, 10, 2.0, 0.696, Critical::from_degrees(4.0));
+    let t = 1e-3;
+    for steps in [20, 100] {
+        let hp = HmcParams {
+            every: 1,
+            steps,
+            dt: 0.02,
+            target_acceptance: 0.7,
+            adapt_sweeps: 100,
+        };
+        let mut chain: CritChain =
+            VesicleChain::new(m.clone(), sphere(&m), 1, stream(1, 1), 0.05).with_hmc(hp);
+        for _ in 0..100 {
+            chain.sweep(t);
+        }
+        let before = chain.stats.hmc;
+        for _ in 0..50 {
+            chain.sweep(t);
+        }
+        println!(
+            "(18,10) critical 4 deg, T = {t}, {steps} steps: adapted dt {:.4}, acceptance {:.2}",
+            chain.hmc_dt().unwrap(),
+            chain.stats.hmc.since(&before).rate()
+        );
+    }
+}
