@@ -444,8 +444,9 @@ fn burn_in_adapts_dt_towards_the_target_then_freezes() {
     }
 }
 
-/// Not a check: the adapted dt and acceptance on the large shell, to choose
-/// `[sampler.hmc]` defaults. cargo test --release --test hmc -- --ignored --nocapture
+/// Slow (about 30 s): the burn-in reaches its target on the large shell too, and
+/// reports the adapted dt (for `[sampler.hmc]` defaults).
+/// cargo test --release --test hmc adapted_dt -- --ignored --nocapture
 #[test]
 #[ignore]
 fn adapted_dt_at_n_6042() {
@@ -468,10 +469,38 @@ fn adapted_dt_at_n_6042() {
         for _ in 0..50 {
             chain.sweep(t);
         }
+        let rate = chain.stats.hmc.since(&before).rate();
         println!(
-            "(18,10) critical 4 deg, T = {t}, {steps} steps: adapted dt {:.4}, acceptance {:.2}",
+            "(18,10) critical 4 deg, T = {t}, {steps} steps: adapted dt {:.4}, acceptance {rate:.2}",
             chain.hmc_dt().unwrap(),
-            chain.stats.hmc.since(&before).rate()
+        );
+        assert!(
+            (rate - 0.7).abs() < 0.2,
+            "acceptance {rate} after the burn-in"
         );
     }
+}
+
+/// A fixed workload for counting instructions (a leapfrog step against a sweep at
+/// N = 6042), repeatable on a loaded machine, unlike seconds; it checks only that H is
+/// conserved to a fraction of T over the 20 steps:
+/// valgrind --tool=callgrind --callgrind-out-file=cg.out target/release/deps/hmc-HASH \
+///   --ignored --exact instruction_probe; callgrind_annotate --inclusive=yes cg.out
+#[test]
+#[ignore]
+fn instruction_probe() {
+    let m = model(18, 10, 2.0, 0.1, Critical::from_degrees(4.0));
+    let n = m.mesh.n_vertices();
+    let mut chain: CritChain = VesicleChain::new(m.clone(), sphere(&m), 1, stream(1, 1), 0.05);
+    for _ in 0..5 {
+        chain.sweep(1e-3);
+    }
+    let mut s = chain.shell.clone();
+    let mut p = vec![Vec3::zeros(); n];
+    draw_momenta(&mut stream(1, 2), &mut p, 1e-3);
+    let (mut g, mut scratch) = (vec![Vec3::zeros(); n], Vec::new());
+    let h0 = m.energies(&s).total() + kinetic(&p);
+    leapfrog(&m, &mut s, &mut p, &mut g, &mut scratch, 20, 0.01);
+    let dh = m.energies(&s).total() + kinetic(&p) - h0;
+    assert!(dh.abs() < 1e-3, "dH = {dh} over 20 steps at T = 1e-3");
 }
