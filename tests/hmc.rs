@@ -504,3 +504,58 @@ fn instruction_probe() {
     let dh = m.energies(&s).total() + kinetic(&p) - h0;
     assert!(dh.abs() < 1e-3, "dH = {dh} over 20 steps at T = 1e-3");
 }
+
+#[test]
+fn trajectories_keep_types_and_the_running_energy_of_every_term() {
+    // Two types with line tension and pressure: HMC moves positions only, and the
+    // running energy it leaves is the fresh one, term by term, alongside local moves.
+    use vesica::model::{LineTension, Pressure, Typed};
+    use vesica::setup::{place_types, TypeInfo};
+    let mesh = Arc::new(Mesh::icosadeltahedron(3, 0));
+    let n = mesh.n_vertices();
+    let info = |name: &str, eps, kappa, count| TypeInfo {
+        name: name.into(),
+        eps,
+        kappa,
+        count,
+    };
+    let types = [info("hard", 2.0, 1.0, n - 30), info("soft", 1.0, 0.2, 30)];
+    let mut rng = stream(8, 1);
+    let placed = place_types(&types, &mut rng);
+    let m = Arc::new(Model::new(
+        mesh.clone(),
+        Typed::new(&[(2.0, 1.0), (1.0, 0.2)]),
+        Bend(Critical::from_degrees(12.0)),
+        LineTension { gamma: 0.05 },
+        Pressure { p: 0.01 },
+    ));
+    let shell = Shell::new(&mesh, mesh.positions.clone(), placed);
+    let t = 5e-3;
+    let mut chain = VesicleChain::new(m.clone(), shell, 2, rng, 0.05).with_hmc(HmcParams {
+        adapt_sweeps: 50,
+        ..params(10, 0.05)
+    });
+    for _ in 0..100 {
+        chain.sweep(t);
+        let before = chain.shell.types.clone();
+        chain.hmc_trajectory(t);
+        assert_eq!(chain.shell.types, before, "a trajectory changed the types");
+    }
+    let s = chain.stats;
+    assert!(s.hmc.accepted > 20 && s.swap.accepted > 0, "{s:?}");
+    assert_eq!(chain.shell.normal_cache_error(&mesh), 0.0);
+    let running = chain.energy;
+    let (fresh, drift) = chain.resync();
+    for k in 0..4 {
+        let (r, f) = (running.values()[k], fresh.values()[k]);
+        assert!(
+            (r - f).abs() <= 1e-9 * f.abs().max(1.0),
+            "term {k}: running {r} vs fresh {f}"
+        );
+    }
+    assert!(
+        fresh.line_tension > 0.0 && fresh.pressure != 0.0,
+        "{fresh:?}"
+    );
+    assert!(drift.abs() < 1e-9);
+}
