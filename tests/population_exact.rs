@@ -28,9 +28,10 @@ use std::sync::OnceLock;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use vesica::sampler::population::copies;
+use vesica::sampler::schedule::ScheduleKind;
 use vesica::sampler::{
-    Chain, Population, PopulationOptions, PopulationState, Resampling, Respawn, StepRecord,
-    CLONE_BASE,
+    Chain, Population, PopulationOptions, PopulationState, Resampling, Respawn, Schedule,
+    StepRecord, CLONE_BASE,
 };
 use vesica::setup::stream;
 
@@ -812,4 +813,44 @@ fn resumed_from_state_equals_uninterrupted() {
         advance(&mut resumed, 30, 61);
         assert_eq!(trace(&resumed), trace(&whole), "{how:?}");
     }
+}
+
+#[test]
+fn run_schedule_steps_per_block_and_does_not_depend_on_chunking() {
+    let sched = Schedule {
+        kind: ScheduleKind::Linear,
+        t_start: T_HOT,
+        t_end: T_COLD,
+        exponent: 1.0,
+        sweeps: 595,
+    };
+    let every = 10;
+    // At once.
+    let mut whole = small_population(5, Resampling::Nearest, 0.9);
+    whole.run_schedule(0, sched.sweeps, every, |n| sched.at(n));
+    // 60 blocks (the last one short), one step before each but the first, each to the
+    // temperature of its block's last sweep: the run ends exactly at t_end.
+    let h = whole.history();
+    assert_eq!(h.len(), 59);
+    for (b, rec) in h.iter().enumerate() {
+        assert_eq!(
+            rec.t,
+            sched.at((b as u64 + 2) * every - 1),
+            "block {}",
+            b + 1
+        );
+        assert!(rec.reweighted);
+    }
+    assert_eq!(h.last().unwrap().t, T_COLD);
+    assert_eq!(whole.temperature(), Some(T_COLD));
+    assert!(h.iter().any(|r| r.resampled));
+    // In uneven chunks, through a checkpoint mid-block.
+    let mut part = small_population(5, Resampling::Nearest, 0.9);
+    part.run_schedule(0, 137, every, |n| sched.at(n));
+    let st: PopulationState =
+        serde_json::from_str(&serde_json::to_string(&part.state()).unwrap()).unwrap();
+    let mut part = Population::from_state(part.chains.clone(), st);
+    part.run_schedule(137, 3, every, |n| sched.at(n));
+    part.run_schedule(140, sched.sweeps - 140, every, |n| sched.at(n));
+    assert_eq!(trace(&part), trace(&whole));
 }

@@ -116,6 +116,8 @@ pub struct PopulationState {
     #[serde(with = "nonfinite")]
     pub ln_z: f64,
     pub history: Vec<StepRecord>,
+    /// The temperature the population is at (last step or `run_schedule` block).
+    pub temperature: Option<f64>,
 }
 
 pub struct Population<C: Chain + Respawn> {
@@ -130,6 +132,8 @@ pub struct Population<C: Chain + Respawn> {
     rng: ChaCha8Rng,
     ln_z: f64,
     history: Vec<StepRecord>,
+    /// Temperature the population is at (last step or `run_schedule` block).
+    temperature: Option<f64>,
     /// Scratch, reused by every step.
     scratch: Vec<f64>,
 }
@@ -156,6 +160,7 @@ impl<C: Chain + Respawn> Population<C> {
             rng,
             ln_z: 0.0,
             history: Vec::new(),
+            temperature: None,
             scratch: Vec::with_capacity(r),
         }
     }
@@ -170,6 +175,7 @@ impl<C: Chain + Respawn> Population<C> {
             rng: self.rng.clone(),
             ln_z: self.ln_z,
             history: self.history.clone(),
+            temperature: self.temperature,
         }
     }
 
@@ -188,6 +194,7 @@ impl<C: Chain + Respawn> Population<C> {
             rng: st.rng,
             ln_z: st.ln_z,
             history: st.history,
+            temperature: st.temperature,
             scratch: Vec::with_capacity(r),
         }
     }
@@ -248,6 +255,46 @@ impl<C: Chain + Respawn> Population<C> {
                 c.sweep(t);
             }
         });
+    }
+
+    /// The temperature the population is at: that of the last `step` or the one
+    /// `run_schedule` last held (None before either).
+    pub fn temperature(&self) -> Option<f64> {
+        self.temperature
+    }
+
+    /// Sweeps first..first+count of an annealing schedule, in blocks of `every` sweeps:
+    /// block b (sweeps b*every .. (b+1)*every) runs at T_b = temperature((b+1)*every - 1),
+    /// the temperature of its last sweep (so a schedule whose last sweep is at t_end ends
+    /// its last block there; `Schedule::at` clamps beyond the end). Before a block whose
+    /// T_b differs from the temperature the population is at, one `step` to T_b (none
+    /// before the first block of the run: the population starts at T_0). The blocks do
+    /// not depend on how the sweeps are split between calls, so a run done in chunks
+    /// (checkpoints) is the run done at once.
+    pub fn run_schedule<F: Fn(u64) -> f64>(
+        &mut self,
+        first: u64,
+        count: u64,
+        every: u64,
+        temperature: F,
+    ) {
+        assert!(every > 0, "sweeps per temperature step must be positive");
+        let end = first + count;
+        let mut n = first;
+        while n < end {
+            let b = n / every;
+            let t = temperature((b + 1) * every - 1);
+            match self.temperature {
+                Some(t_old) if t_old != t => {
+                    self.step(t_old, t);
+                }
+                _ => {}
+            }
+            self.temperature = Some(t);
+            let stop = ((b + 1) * every).min(end);
+            self.run_sweeps(stop - n, t);
+            n = stop;
+        }
     }
 
     /// The temperature step t_old -> t_new: reweight, update ln Z, resample if the ESS
@@ -327,6 +374,7 @@ impl<C: Chain + Respawn> Population<C> {
             family_entropy,
         };
         self.history.push(rec);
+        self.temperature = Some(t_new);
         rec
     }
 
