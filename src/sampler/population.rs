@@ -314,16 +314,34 @@ impl<C: Chain + Respawn> Population<C> {
         let reweighted = t_old != t_new && t_old > 0.0 && t_new > 0.0;
         if reweighted {
             let dbeta = 1.0 / t_new - 1.0 / t_old;
+            // Shift by the live energy that is favoured most (the minimum when cooling,
+            // the maximum when heating), so that every factor is <= 1 and the weights
+            // keep their precision whatever the energies' magnitude:
+            //   w_i e^{-dbeta E_i} = e^{-dbeta s} w_i e^{-dbeta (E_i - s)}.
+            let live = || {
+                self.log_weights
+                    .iter()
+                    .zip(&self.chains)
+                    .filter(|(&lw, _)| lw > f64::NEG_INFINITY)
+                    .map(|(_, c)| c.energy())
+            };
+            let shift = if dbeta > 0.0 {
+                live().fold(f64::INFINITY, f64::min)
+            } else {
+                live().fold(f64::NEG_INFINITY, f64::max)
+            };
             let before = log_sum_exp(&self.log_weights);
-            for (lw, c) in self.log_weights.iter_mut().zip(&self.chains) {
-                if *lw > f64::NEG_INFINITY {
-                    *lw -= dbeta * c.energy();
+            if shift.is_finite() {
+                for (lw, c) in self.log_weights.iter_mut().zip(&self.chains) {
+                    if *lw > f64::NEG_INFINITY {
+                        *lw -= dbeta * (c.energy() - shift);
+                    }
                 }
             }
             let after = log_sum_exp(&self.log_weights);
-            // Both sums are over the same replicas (those of positive weight), so the
-            // increment is ln(sum w e^{-dbeta E} / sum w) whatever the shift.
-            self.ln_z += after - before;
+            // Both sums are over the same replicas (those of positive weight), so this
+            // is ln(sum w e^{-dbeta E} / sum w).
+            self.ln_z += -dbeta * shift + (after - before);
             let max = self
                 .log_weights
                 .iter()
