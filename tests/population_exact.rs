@@ -854,8 +854,16 @@ fn run_schedule_steps_per_block_and_does_not_depend_on_chunking() {
         serde_json::from_str(&serde_json::to_string(&part.state()).unwrap()).unwrap();
     let mut part = Population::from_state(part.chains.clone(), st);
     part.run_schedule(137, 3, every, |n| sched.at(n));
+    // Records taken out (to a file) on the way leave the run unchanged.
+    let mut taken = part.take_history();
+    assert!(part.history().is_empty() && part.state().history.is_empty());
     part.run_schedule(140, sched.sweeps - 140, every, |n| sched.at(n));
-    assert_eq!(trace(&part), trace(&whole));
+    taken.extend(part.take_history());
+    assert_eq!(taken, whole.history());
+    let mut whole_trace = trace(&whole);
+    whole_trace.history.clear();
+    whole_trace.state.history.clear();
+    assert_eq!(trace(&part), whole_trace);
 }
 
 // ---------------------------------------------------------------------------------------

@@ -115,6 +115,7 @@ pub struct PopulationState {
     pub rng: ChaCha8Rng,
     #[serde(with = "nonfinite")]
     pub ln_z: f64,
+    /// Records not yet taken by `take_history`.
     pub history: Vec<StepRecord>,
     /// The temperature the population is at (last step or `run_schedule` block).
     pub temperature: Option<f64>,
@@ -211,9 +212,15 @@ impl<C: Chain + Respawn> Population<C> {
         self.options
     }
 
-    /// One record per `step` call, in order.
+    /// One record per `step` call, in order (since the last `take_history`).
     pub fn history(&self) -> &[StepRecord] {
         &self.history
+    }
+
+    /// Moves the records out (e.g. to append them to the output file), so that the
+    /// history, and the checkpointed state with it, does not grow with the run.
+    pub fn take_history(&mut self) -> Vec<StepRecord> {
+        std::mem::take(&mut self.history)
     }
 
     /// ln(Z(t) / Z(t_first)) so far.
