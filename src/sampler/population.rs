@@ -11,8 +11,12 @@
 //! population is resampled to exactly R replicas with equal weights: replica i gets n_i
 //! copies with E[n_i] = R w_i / sum w, and n_i is always one of the two integers nearest
 //! that value ([`copies`]). Weights are carried between resamplings (in log space, shifted
-//! so that the largest is 1), so `ess_fraction = 1` resamples at every step (the original
-//! algorithm) and `ess_fraction = 0` never does (annealed importance sampling).
+//! so that the largest is 1), so `ess_fraction = 1` resamples at every step that leaves
+//! the weights unequal (the original algorithm) and `ess_fraction = 0` never does
+//! (annealed importance sampling). On the exact test model (tests/population_exact.rs)
+//! resampling at every small step doubled the spread of ln Z against 0.5 or 0.9: each
+//! resampling adds noise of the order of the weights' spread, so frequent resampling of
+//! nearly equal weights costs more than it saves.
 //!
 //! Sweeps run in parallel on the rayon pool, each replica with its own RNG. A clone is a
 //! copy of the whole chain ([`Respawn`]) that continues on a fresh stream: the k-th clone
@@ -22,7 +26,8 @@
 //! [`Population::state`] continues bit for bit.
 //!
 //! Special steps:
-//! - T' = T: dbeta = 0, no reweighting (ln Z unchanged exactly);
+//! - T' = T: dbeta = 0, no reweighting (ln Z unchanged exactly; the ESS test is still
+//!   made on the carried weights);
 //! - T' = 0 or T = 0 (beta infinite): no reweighting either, recorded with
 //!   `reweighted = false` and ln Z left at its last finite-temperature value. Reweighting
 //!   into beta = inf would keep only the lowest-energy replicas (all copies of one
@@ -65,7 +70,8 @@ pub enum Resampling {
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PopulationOptions {
-    /// Resample when ESS < ess_fraction * R; in [0, 1] (1: every step, 0: never).
+    /// Resample when ESS < ess_fraction * R; in [0, 1] (1: whenever the weights are
+    /// unequal, 0: never).
     pub ess_fraction: f64,
     pub resampling: Resampling,
 }
