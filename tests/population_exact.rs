@@ -578,6 +578,7 @@ fn scripted_weights_ess_resampling_and_families() {
     );
     pop.run_sweeps(3, 1.0);
     assert!(pop.chains.iter().all(|c| c.sweeps == [1.0; 3]));
+    assert_eq!(pop.sweeps(), 3);
 
     // Step 1 -> 0.5: dbeta = 1, weights 1, e^-1, e^-2 and 0 for the NaN replica.
     let mut reference = stream(seed, 0);
@@ -586,6 +587,7 @@ fn scripted_weights_ess_resampling_and_families() {
     let sw: f64 = w.iter().sum();
     let sw2: f64 = w.iter().map(|x| x * x).sum();
     assert!(rec.reweighted);
+    assert_eq!(rec.sweep, 3);
     assert!(close(rec.ess, sw * sw / sw2), "ESS {}", rec.ess);
     assert!(close(rec.ln_z, (sw / 3.0).ln()), "ln Z {}", rec.ln_z);
     assert!(close(rec.mean_energy, (w[1] + 2.0 * w[2]) / sw));
@@ -842,6 +844,7 @@ fn run_schedule_steps_per_block_and_does_not_depend_on_chunking() {
             "block {}",
             b + 1
         );
+        assert_eq!(rec.sweep, (b as u64 + 1) * every);
         assert!(rec.reweighted);
     }
     assert_eq!(h.last().unwrap().t, T_COLD);

@@ -80,6 +80,8 @@ pub struct PopulationOptions {
 /// module notes), hence the JSON-safe float encoding.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StepRecord {
+    /// Sweeps every replica had done (`run_sweeps` / `run_schedule`) before the step.
+    pub sweep: u64,
     /// The temperature stepped to.
     pub t: f64,
     /// False when the step did not reweight (t unchanged, or either end at T = 0).
@@ -125,6 +127,8 @@ pub struct PopulationState {
     pub history: Vec<StepRecord>,
     /// The temperature the population is at (last step or `run_schedule` block).
     pub temperature: Option<f64>,
+    /// Sweeps done by every replica.
+    pub sweeps: u64,
 }
 
 pub struct Population<C: Chain + Respawn> {
@@ -141,6 +145,7 @@ pub struct Population<C: Chain + Respawn> {
     history: Vec<StepRecord>,
     /// Temperature the population is at (last step or `run_schedule` block).
     temperature: Option<f64>,
+    sweeps: u64,
     /// Scratch, reused by every step.
     scratch: Vec<f64>,
 }
@@ -168,6 +173,7 @@ impl<C: Chain + Respawn> Population<C> {
             ln_z: 0.0,
             history: Vec::new(),
             temperature: None,
+            sweeps: 0,
             scratch: Vec::with_capacity(r),
         }
     }
@@ -183,6 +189,7 @@ impl<C: Chain + Respawn> Population<C> {
             ln_z: self.ln_z,
             history: self.history.clone(),
             temperature: self.temperature,
+            sweeps: self.sweeps,
         }
     }
 
@@ -202,6 +209,7 @@ impl<C: Chain + Respawn> Population<C> {
             ln_z: st.ln_z,
             history: st.history,
             temperature: st.temperature,
+            sweeps: st.sweeps,
             scratch: Vec::with_capacity(r),
         }
     }
@@ -268,6 +276,12 @@ impl<C: Chain + Respawn> Population<C> {
                 c.sweep(t);
             }
         });
+        self.sweeps += count;
+    }
+
+    /// Sweeps done by every replica so far.
+    pub fn sweeps(&self) -> u64 {
+        self.sweeps
     }
 
     /// The temperature the population is at: that of the last `step` or the one
@@ -394,6 +408,7 @@ impl<C: Chain + Respawn> Population<C> {
         }
         let (families, family_entropy) = family_stats(&self.ancestors);
         let rec = StepRecord {
+            sweep: self.sweeps,
             t: t_new,
             reweighted,
             ess,
