@@ -4,41 +4,63 @@ Foppl-von Karman number gamma, with the crossover located.
 
     python3 scripts/buckling_curve.py -o docs/figures/buckling_curve.png   # ~3 min here
 
-Each point runs runs/buckling.toml with --set material.fvk=GAMMA, a shorter anneal
-(--sweeps, default 20000) and the final quench, one run per gamma, in parallel. The
-asphericity is A = <(R_i - <R>)^2> / <R>^2 of the final vertex distances from the
-centroid. The crossover is where log A rises fastest against log gamma (the maximum
-of the finite-difference slope), and is printed with the neighbouring values.
-Writes the PNG and a CSV of the points beside it.
+The points run as one `vesica sweep` over runs/buckling.toml (a [[points]] list, one
+point per gamma, `--jobs` at a time), each with material.fvk = GAMMA, a shorter anneal
+(--sweeps, default 20000), the final quench, and the scene's own seed (so each point is
+the run `vesica run SCENE --set material.fvk=GAMMA ...` would make). The asphericity
+A = <(R_i - <R>)^2> / <R>^2 of the final vertex distances from the centroid and the
+energy per vertex are the sweep summary's columns (summary.csv). The crossover is where
+log A rises fastest against log gamma (the maximum of the finite-difference slope), and
+is printed with the neighbouring values. Writes the PNG and a CSV of the points beside
+it; --keep DIR keeps the sweep (point files and summary) in DIR.
 """
 import argparse
-import concurrent.futures as cf
 import csv
+import json
 import os
 import subprocess
 import sys
 import tempfile
+import tomllib
 
-import h5py
 import numpy as np
 
 
-def asphericity(x):
-    r = np.linalg.norm(x - x.mean(axis=0), axis=1)
-    return float(((r - r.mean()) ** 2).mean() / r.mean() ** 2)
+def scene_seed(scene):
+    """The scene's seed as `vesica run` uses it (1 unless the scene gives one)."""
+    with open(scene, "rb") as f:
+        return int(tomllib.load(f).get("seed", 1))
 
 
-def one(vesica, scene, gamma, sweeps, work):
-    out = os.path.join(work, f"g{gamma:g}.h5")
-    cmd = [vesica, "run", scene, "-o", out, "--force", "-q", "--threads", "1",
-           "--set", f"material.fvk={gamma}", "--set", f"sampler.sweeps={sweeps}",
-           "--set", "sampler.quench=true", "--set", "output.frame_every=1000000",
-           "--set", "output.checkpoint_every=1000000", "--set", "output.sample_every=1000"]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    with h5py.File(out, "r") as f:
-        a = asphericity(f["final/positions"][0])
-        e = float(f["final/energy/total"][0]) / int(f.attrs["n_vertices"])
-    return gamma, a, e
+def sweep_file(scene, gammas, sweeps, seed):
+    lines = [
+        f"base = {json.dumps(os.path.abspath(scene))}",
+        "[set]",
+        f'"sampler.sweeps" = {sweeps}',
+        '"sampler.quench" = true',
+        '"output.frame_every" = 1000000',
+        '"output.checkpoint_every" = 1000000',
+        '"output.sample_every" = 1000',
+    ]
+    for g in gammas:
+        lines += ["[[points]]", f'"material.fvk" = {float(g)!r}', f"seed = {seed}"]
+    return "\n".join(lines) + "\n"
+
+
+def run_sweep(vesica, scene, gammas, sweeps, seed, jobs, work):
+    path = os.path.join(work, "buckling_sweep.toml")
+    with open(path, "w") as f:
+        f.write(sweep_file(scene, gammas, sweeps, seed))
+    out = os.path.join(work, "sweep")
+    subprocess.run([vesica, "sweep", path, "-o", out, "--jobs", str(jobs)], check=True,
+                   stdout=subprocess.DEVNULL)
+    with open(os.path.join(out, "summary.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    bad = [r for r in rows if r["status"] != "complete" or not r["asphericity"]]
+    if bad:
+        sys.exit(f"buckling_curve.py: points without a result: {bad}")
+    return sorted((float(r["material.fvk"]), float(r["asphericity"]),
+                   float(r["energy_per_vertex"])) for r in rows)
 
 
 def main():
@@ -50,11 +72,18 @@ def main():
                     default=[10, 30, 60, 100, 150, 200, 300, 500, 1000, 2000, 5000, 10000])
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--vesica", default="target/release/vesica")
+    ap.add_argument("--seed", type=int, help="seed of every point (default: the scene's)")
+    ap.add_argument("--keep", help="run the sweep in this directory and keep it")
     a = ap.parse_args()
     if not os.path.exists(a.vesica):
         sys.exit(f"buckling_curve.py: {a.vesica} not found: build with cargo build --release")
-    with tempfile.TemporaryDirectory() as work, cf.ThreadPoolExecutor(a.jobs) as pool:
-        rows = sorted(pool.map(lambda g: one(a.vesica, a.scene, g, a.sweeps, work), a.gammas))
+    seed = a.seed if a.seed is not None else scene_seed(a.scene)
+    if a.keep:
+        os.makedirs(a.keep, exist_ok=True)
+        rows = run_sweep(a.vesica, a.scene, a.gammas, a.sweeps, seed, a.jobs, a.keep)
+    else:
+        with tempfile.TemporaryDirectory() as work:
+            rows = run_sweep(a.vesica, a.scene, a.gammas, a.sweeps, seed, a.jobs, work)
     g = np.array([r[0] for r in rows])
     A = np.array([r[1] for r in rows])
     slope = np.diff(np.log(A)) / np.diff(np.log(g))

@@ -3,11 +3,13 @@
 
     python3 scripts/phase_diagram.py DIR -o phase.png [--x material.fvk] [--y energy.theta_c_deg]
 
-Each point is drawn at its (x, y) grid values, coloured by its shape class (from
-`vesica analyze`, stored in the summary's `shape_class` column) and labelled with its
-asphericity when the summary has one. The two axes default to the first two grid keys
-(columns whose names are scene key paths, like `material.fvk`); an axis whose values are
-all positive and span more than a factor 20 is drawn logarithmically.
+Each point is drawn at its (x, y) grid values, coloured by its shape class (the
+summary's `shape_class` column: `vesica analyze` of the point's slot 0) and labelled
+with its asphericity and its number of large facets (the `asphericity` and
+`large_facet_count` columns). The two axes default to the first two grid keys (the
+summary's `grid_keys`, from summary.h5; or the CSV columns between `index` and
+`output`); an axis whose values are all positive and span more than a factor 20 is
+drawn logarithmically. Points that are not complete are drawn hollow, labelled by status.
 """
 import argparse
 import csv
@@ -21,6 +23,21 @@ COLOURS = ["#4c72b0", "#55a868", "#c44e52", "#8172b2", "#ccb974"]
 def fail(msg):
     print(f"phase_diagram.py: error: {msg}", file=sys.stderr)
     sys.exit(2)
+
+
+def grid_keys(d, columns):
+    """The grid's keys in the sweep file's order."""
+    h5 = os.path.join(d, "summary.h5")
+    try:
+        import h5py
+        with h5py.File(h5, "r") as f:
+            return [k.decode() if isinstance(k, bytes) else str(k) for k in f.attrs["grid_keys"]]
+    except (ImportError, OSError, KeyError):
+        pass
+    inner = columns[1:columns.index("output")] if "output" in columns else columns[1:]
+    # Without summary.h5: a `seed` column right after `index` is the point's seed,
+    # unless the grid varies it (then it is one of the keys; ambiguous only then).
+    return [k for k in inner if k != "seed"] or inner
 
 
 def main():
@@ -37,7 +54,7 @@ def main():
         rows = list(csv.DictReader(f))
     if not rows:
         fail(f"{path}: no points")
-    keys = [k for k in rows[0] if "." in k and not k.endswith(".h5")]
+    keys = grid_keys(a.dir, list(rows[0]))
     x = a.x or (keys[0] if keys else None)
     y = a.y or (keys[1] if len(keys) > 1 else None)
     for k in (x, y):
@@ -52,13 +69,20 @@ def main():
     fig, ax = plt.subplots(figsize=(8.5, 5))
     seen = set()
     for xi, yi, c, r in zip(xs, ys, cls, rows):
+        done = r.get("status") == "complete"
         colour = COLOURS[CLASSES.index(c)] if c in CLASSES else "0.6"
-        ax.scatter([xi], [yi], s=260, marker="s", color=colour, edgecolor="k",
-                   label=c if c not in seen else None)
-        seen.add(c)
+        label = c if done else (r.get("status") or "missing")
+        ax.scatter([xi], [yi], s=260, marker="s", color=colour if done else "none",
+                   edgecolor="k" if done else "0.5", label=label if label not in seen else None)
+        seen.add(label)
+        text = []
         if r.get("asphericity"):
-            ax.annotate(f"{float(r['asphericity']):.1e}", (xi, yi), textcoords="offset points",
-                        xytext=(0, -17), ha="center", fontsize=6)
+            text.append(f"A {float(r['asphericity']):.1e}")
+        if r.get("large_facet_count"):
+            text.append(f"{r['large_facet_count']} facets")
+        if text:
+            ax.annotate("\n".join(text), (xi, yi), textcoords="offset points",
+                        xytext=(0, -26), ha="center", fontsize=6)
     for axis, vals, setter in [("x", xs, ax.set_xscale), ("y", ys, ax.set_yscale)]:
         if min(vals) > 0 and max(vals) / min(vals) > 20:
             setter("log")

@@ -785,3 +785,39 @@ fn the_command_reports_progress_with_timestamps_and_an_eta() {
         .unwrap();
     assert_eq!(String::from_utf8_lossy(&o.stdout), "4\n");
 }
+
+#[test]
+fn a_second_sweep_on_the_same_directory_is_refused() {
+    let _g = shared();
+    let (_d, file, out) = setup(GRID);
+    std::fs::create_dir_all(&out).unwrap();
+    // Another sweep running the whole grid holds the directory exclusively: neither a
+    // whole sweep nor a task may plan in it (it would remove the other's files).
+    let other = std::fs::File::open(&out).unwrap();
+    other.try_lock().unwrap();
+    for task in [None, Some(1)] {
+        let msg = input_error(run_sweep(&file, &out, task, 1, false));
+        assert!(
+            msg.contains(&out.display().to_string()) && msg.contains("another `vesica sweep`"),
+            "{msg}"
+        );
+        assert!(!msg.contains('\n'));
+    }
+    assert_eq!(
+        std::fs::read_dir(&out).unwrap().count(),
+        0,
+        "nothing touched"
+    );
+    // Tasks of a job array share it: a running task admits other tasks, not a whole sweep.
+    other.unlock().unwrap();
+    other.try_lock_shared().unwrap();
+    let rep = run_sweep(&file, &out, Some(1), 1, false).unwrap();
+    assert_eq!(rep.points[1].action, Action::Ran);
+    let msg = input_error(run_sweep(&file, &out, None, 1, false));
+    assert!(msg.contains("a whole sweep needs it alone"), "{msg}");
+    // Released: the whole sweep runs (and skips the task's point).
+    drop(other);
+    let rep = run_sweep(&file, &out, None, 2, false).unwrap();
+    assert_eq!(rep.points[1].action, Action::Skipped);
+    assert_eq!(rep.count(Action::Ran), 3);
+}

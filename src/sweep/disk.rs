@@ -135,6 +135,34 @@ pub(super) fn status_word(on_disk: OnDisk) -> String {
     }
 }
 
+/// Takes the sweep directory for this call: exclusively for a whole sweep, shared for a
+/// task of a job array (tasks run side by side; a whole sweep excludes them and any
+/// other sweep). An OS lock (flock) on the directory itself: released when the
+/// returned handle is dropped or the process dies, whatever HDF5's own locking does.
+/// A filesystem without locks is used unlocked.
+pub(super) fn lock_dir(dir: &Path, exclusive: bool) -> Result<Option<std::fs::File>, InputError> {
+    let d = std::fs::File::open(dir)
+        .map_err(|e| InputError(format!("{}: cannot open the directory: {e}", dir.display())))?;
+    let r = if exclusive {
+        d.try_lock()
+    } else {
+        d.try_lock_shared()
+    };
+    match r {
+        Ok(()) => Ok(Some(d)),
+        Err(std::fs::TryLockError::WouldBlock) => Err(InputError(format!(
+            "{}: another `vesica sweep` is using this directory ({}): wait for it or stop it",
+            dir.display(),
+            if exclusive {
+                "a whole sweep needs it alone"
+            } else {
+                "a whole sweep holds it; tasks of a job array may share it"
+            }
+        ))),
+        Err(std::fs::TryLockError::Error(_)) => Ok(None),
+    }
+}
+
 /// Removes a stale output and its checkpoint before a fresh run.
 pub(super) fn remove_stale(output: &Path) -> Result<(), RunError> {
     for p in [output.to_path_buf(), checkpoint::path_for(output, None)] {

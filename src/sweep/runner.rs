@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use super::disk::{plan_point, remove_stale, Plan};
+use super::disk::{lock_dir, plan_point, remove_stale, Plan};
 use super::plan::{open, Sweep};
 use super::progress::{duration_text, SweepProgress};
 use super::summary::{read_row, write_summary};
@@ -107,38 +107,29 @@ pub fn run_sweep_with(
         return Err(InputError(format!("{}: not a directory", dir.display())).into());
     }
 
-    // Validate every point to run (all of them without a task index) and decide what
-    // to do with each, before touching anything. A validation error anywhere comes
-    // before a refusal of an existing output.
-    let mine: Box<dyn Iterator<Item = usize>> = match task_index {
-        Some(i) => Box::new(std::iter::once(i)),
-        None => Box::new(0..n),
+    // Validate every point to run (all of them without a task index) before touching
+    // anything; then take the directory (no other sweep may plan or run in it
+    // meanwhile) and decide what to do with each point's output.
+    let mine: Vec<usize> = match task_index {
+        Some(i) => vec![i],
+        None => (0..n).collect(),
     };
-    let mut plans: Vec<(usize, Plan)> = Vec::new();
-    let mut refusal: Option<InputError> = None;
-    for i in mine {
-        let p = sweep.point(i)?;
-        if refusal.is_some() {
-            continue;
-        }
-        let output = dir.join(&p.file_name);
-        match plan_point(
-            file,
-            &p.label(&sweep.keys),
-            i,
-            &output,
-            &p.scene.scene,
-            force,
-        ) {
-            Ok(plan) => plans.push((i, plan)),
-            Err(e) => refusal = Some(e),
-        }
-    }
-    if let Some(e) = refusal {
-        return Err(e.into());
+    for &i in &mine {
+        sweep.point(i)?;
     }
     std::fs::create_dir_all(dir)
         .map_err(|e| InputError(format!("{}: cannot create directory: {e}", dir.display())))?;
+    let _lock = lock_dir(dir, task_index.is_none())?;
+    let mut plans: Vec<(usize, Plan)> = Vec::with_capacity(mine.len());
+    for &i in &mine {
+        let p = sweep.point(i)?;
+        let output = dir.join(&p.file_name);
+        let label = p.label(&sweep.keys);
+        plans.push((
+            i,
+            plan_point(file, &label, i, &output, &p.scene.scene, force)?,
+        ));
+    }
 
     let mut actions: Vec<Action> = vec![Action::NotMine; n];
     let mut queue: Vec<(usize, Plan)> = Vec::with_capacity(plans.len());

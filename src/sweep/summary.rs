@@ -151,11 +151,16 @@ fn csv_cell(s: &str) -> String {
     }
 }
 
+/// A float cell: empty for NaN; the shortest text that reads back to the same value,
+/// in exponent form outside [1e-5, 1e16) (`8.4e-7`, not `0.00000084`; never hundreds
+/// of digits).
 fn num(x: f64) -> String {
     if x.is_nan() {
         String::new()
-    } else {
+    } else if x == 0.0 || !x.is_finite() || (1e-5..1e16).contains(&x.abs()) {
         format!("{x}")
+    } else {
+        format!("{x:e}")
     }
 }
 
@@ -324,4 +329,34 @@ fn write_summary_h5(path: &Path, sweep: &Sweep, rows: &[PointReport]) -> hdf5::R
     )?;
     f.flush()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn float_cells_are_short_and_exact() {
+        for (x, text) in [
+            (0.0, "0"),
+            (0.0016701699666, "0.0016701699666"),
+            (8.415852837352925e-7, "8.415852837352925e-7"),
+            (1e-300, "1e-300"),
+            (3.5e20, "3.5e20"),
+            (-2.5e-9, "-2.5e-9"),
+            (12.0, "12"),
+        ] {
+            assert_eq!(num(x), text);
+            assert_eq!(text.parse::<f64>().unwrap(), x);
+        }
+        assert_eq!(num(f64::NAN), "");
+        assert_eq!(num(f64::INFINITY), "inf");
+    }
+
+    #[test]
+    fn csv_cells_are_quoted_when_needed() {
+        assert_eq!(csv_cell("a,b"), "\"a,b\"");
+        assert_eq!(csv_cell("say \"x\""), "\"say \"\"x\"\"\"");
+        assert_eq!(csv_cell("plain"), "plain");
+    }
 }
