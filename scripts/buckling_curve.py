@@ -59,7 +59,9 @@ def run_sweep(vesica, scene, gammas, sweeps, seed, jobs, work):
     bad = [r for r in rows if r["status"] != "complete" or not r["asphericity"]]
     if bad:
         sys.exit(f"buckling_curve.py: points without a result: {bad}")
-    return sorted((float(r["material.fvk"]), float(r["asphericity"]),
+    # Each gamma as it was given (10, not 10.0, in the CSV).
+    given = {float(g): g for g in gammas}
+    return sorted((given[float(r["material.fvk"])], float(r["asphericity"]),
                    float(r["energy_per_vertex"])) for r in rows)
 
 

@@ -79,7 +79,8 @@ def main():
         if r.get("asphericity"):
             text.append(f"A {float(r['asphericity']):.1e}")
         if r.get("large_facet_count"):
-            text.append(f"{r['large_facet_count']} facets")
+            n = int(r["large_facet_count"])
+            text.append(f"{n} large facet{'' if n == 1 else 's'}")
         if text:
             ax.annotate("\n".join(text), (xi, yi), textcoords="offset points",
                         xytext=(0, -26), ha="center", fontsize=6)
@@ -88,7 +89,8 @@ def main():
             setter("log")
     ax.set_xlabel(x)
     ax.set_ylabel(y)
-    ax.set_title(f"{os.path.basename(os.path.abspath(a.dir))}: {len(rows)} points")
+    ax.set_title(f"{os.path.basename(os.path.abspath(a.dir))}: {len(rows)} points "
+                 "(A: asphericity of the final shell)")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), title="shape class")
     ax.margins(0.15)
     fig.tight_layout()
