@@ -187,7 +187,7 @@ impl fmt::Display for SweepReport {
                     Some(e) => writeln!(f, "  point {} ({label}): FAILED: {e}", p.index)?,
                     None => writeln!(
                         f,
-                        "  point {} ({label}): {}{}, E/N = {:.8}, {:.1} s",
+                        "  point {} ({label}): {}{}, E/N = {:.8}{}, {:.1} s",
                         p.index,
                         p.status,
                         if p.action == Action::Resumed {
@@ -196,6 +196,11 @@ impl fmt::Display for SweepReport {
                             ""
                         },
                         p.energy_per_vertex,
+                        if p.shape_class.is_empty() {
+                            String::new()
+                        } else {
+                            format!(", {} (asphericity {:.2e})", p.shape_class, p.asphericity)
+                        },
                         p.wall_seconds
                     )?,
                 }
