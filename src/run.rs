@@ -78,7 +78,7 @@ impl Temperatures {
             sweeps: sp.sweeps,
         });
         match sp.kind {
-            SamplerKind::Anneal => Temperatures {
+            SamplerKind::Anneal | SamplerKind::Population => Temperatures {
                 ladder: vec![1.0],
                 schedule: Some(schedule.unwrap_or(Schedule {
                     kind: crate::sampler::schedule::ScheduleKind::Linear,
@@ -89,26 +89,11 @@ impl Temperatures {
                 })),
                 absolute: true,
             },
-            SamplerKind::Tempering => {
-                let r = sp.replicas;
-                let ladder = match &sp.ladder {
-                    Ladder::List(l) => l.clone(),
-                    Ladder::Geometric | Ladder::Adaptive => (0..r)
-                        .map(|i| {
-                            if r == 1 {
-                                sp.t_min
-                            } else {
-                                sp.t_min * (sp.t_max / sp.t_min).powf(i as f64 / (r - 1) as f64)
-                            }
-                        })
-                        .collect(),
-                };
-                Temperatures {
-                    ladder,
-                    schedule,
-                    absolute: false,
-                }
-            }
+            SamplerKind::Tempering => Temperatures {
+                ladder: sp.base_ladder(),
+                schedule,
+                absolute: false,
+            },
         }
     }
 
@@ -153,6 +138,7 @@ fn stop_requested() -> bool {
 /// Runs a scene to its output file.
 pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunError> {
     let scene = &loaded.scene;
+    refuse_unimplemented(loaded)?;
     if opts.output.exists() && !opts.force {
         return Err(InputError(format!(
             "{}: output exists; use --force to overwrite it",
@@ -171,6 +157,29 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
         initial: load_initial(loaded, &mesh, &types)?,
     };
     with_model(scene, mesh, &types, driver)
+}
+
+/// Scene keys this driver does not run yet (the new samplers of issue 8): refused with
+/// exit 2 rather than silently run as something else.
+fn refuse_unimplemented(loaded: &LoadedScene) -> Result<(), InputError> {
+    let s = &loaded.scene.sampler;
+    let key = if s.kind == SamplerKind::Population {
+        Some("sampler.kind")
+    } else if s.hmc.is_some() {
+        Some("sampler.hmc")
+    } else if s.parameter_ladder.is_some() {
+        Some("sampler.parameter_ladder")
+    } else {
+        None
+    };
+    match key {
+        Some(k) => Err(InputError::at(
+            &loaded.path,
+            k,
+            "is not implemented by this version's driver yet",
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Continues an interrupted run from the checkpoint beside its output file.

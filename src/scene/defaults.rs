@@ -1,7 +1,8 @@
 //! The value a key takes when a scene leaves it out: one function per key, named for
 //! what the value means (so changing one default never changes another key's).
 
-use super::schema::{BendKind, Ladder, SamplerKind};
+use super::schema::{BendKind, Ladder, Resampling, SamplerKind, ScheduleSpec};
+use crate::sampler::schedule::ScheduleKind;
 
 pub(super) fn default_seed() -> u64 {
     1
@@ -59,7 +60,50 @@ pub(super) fn default_frame_every() -> u64 {
 pub(super) fn default_checkpoint_every() -> u64 {
     1000
 }
-/// Temperature slots of a tempering run.
+/// Independent restarts of an anneal.
+pub(super) fn default_anneal_replicas() -> usize {
+    1
+}
+/// Temperature slots of a tempering run (without a parameter ladder).
 pub(super) fn default_tempering_replicas() -> usize {
     8
+}
+/// The population of population annealing.
+pub(super) fn default_population_replicas() -> usize {
+    32
+}
+
+/// The cooling of anneal and population annealing without `[sampler.schedule]`.
+pub(super) fn default_schedule() -> ScheduleSpec {
+    ScheduleSpec {
+        kind: ScheduleKind::Linear,
+        t_start: default_schedule_t_start(),
+        t_end: 0.0,
+        exponent: default_power_exponent(),
+    }
+}
+
+/// Population annealing resamples when ESS < this fraction of R.
+pub(super) fn default_ess_fraction() -> f64 {
+    0.5
+}
+pub(super) fn default_resampling() -> Resampling {
+    Resampling::Systematic
+}
+/// Sweeps per temperature step of population annealing.
+pub(super) fn default_population_every() -> u64 {
+    10
+}
+
+pub(super) fn default_hmc_steps() -> u64 {
+    100
+}
+pub(super) fn default_hmc_dt() -> f64 {
+    0.05
+}
+pub(super) fn default_hmc_target_acceptance() -> f64 {
+    0.7
+}
+pub(super) fn default_hmc_adapt() -> bool {
+    true
 }

@@ -104,6 +104,12 @@ pub fn toml_syntax(path: &Path, text: &str, e: &toml::de::Error) -> InputError {
     if reason.is_empty() {
         reason = "the parser gave no reason".into();
     }
+    if reason.contains("too large") {
+        reason.push_str(
+            " (TOML integers are at most 2^63 - 1; write a larger seed as a string, \
+             seed = \"18446744073709551615\")",
+        );
+    }
     InputError(format!(
         "{}: not valid TOML{}: {reason}",
         path.display(),
@@ -117,6 +123,15 @@ pub fn schema_error(path: &Path, e: serde_path_to_error::Error<toml::de::Error>)
     let msg = e.into_inner().to_string();
     // toml appends its own "in `key`" line: the key is already named.
     let msg = msg.lines().next().unwrap_or("").trim().to_string();
+    // A required table missing from the top level: say which, not "`.`: missing field".
+    if key == "." {
+        if let Some(t) = msg
+            .strip_prefix("missing field `")
+            .and_then(|m| m.strip_suffix('`'))
+        {
+            return InputError::at(path, t, format!("the required [{t}] table is missing"));
+        }
+    }
     InputError::at(path, &clip(&key), clip_quoted(&msg))
 }
 

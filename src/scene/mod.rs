@@ -2,10 +2,15 @@
 //! validation that names the file, the key, the value and the allowed range.
 //!
 //! The rooms: `schema` (the serde structs), `defaults` (one function per default, named
-//! for its meaning), `forms` (values with more than one written form: the ladder),
-//! `overrides` (`--set`), `validate/` (one file per section), `message` (one-line
-//! errors, compact numbers, clipped echoes). docs/scene.md documents every key.
+//! for its meaning), `forms` (values with more than one written form: the ladder, the
+//! seed, tables), `compose` (`base = "PATH"`), `overrides` (`--set`), `validate/` (one
+//! file per section), `message` (one-line errors, compact numbers, clipped echoes).
+//! docs/scene.md documents every key.
+//!
+//! Reading a scene: TOML text -> table -> bases merged under it -> `--set` overrides ->
+//! the schema (kind-dependent defaults resolved) -> validation.
 
+mod compose;
 mod defaults;
 mod forms;
 pub mod message;
@@ -33,22 +38,30 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, InputError
     parse(path, &text, overrides)
 }
 
-/// A scene from its text (`path` names it in messages), with overrides applied and
-/// every value checked.
+/// A scene from its text (`path` names it in messages and anchors a relative `base`),
+/// with its bases merged, overrides applied and every value checked.
 pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScene, InputError> {
-    let mut table: toml::Table =
-        toml::from_str(text).map_err(|e| message::toml_syntax(path, text, &e))?;
+    let table = compose::read_table(path, text)?;
+    let mut table = compose::resolve(path, table)?;
     for o in overrides {
-        apply_override(&mut table, o).map_err(|m| {
+        let at = |m: String| {
             InputError(format!(
                 "{}: --set {}: {m}",
                 path.display(),
                 message::clip(o)
             ))
-        })?;
+        };
+        apply_override(&mut table, o).map_err(at)?;
+        if table.contains_key("base") {
+            return Err(at(
+                "`base` is read from the file, before any --set: it cannot be set".into(),
+            ));
+        }
     }
-    let scene: Scene = serde_path_to_error::deserialize(toml::Value::Table(table))
-        .map_err(|e| message::schema_error(path, e))?;
+    let mut value = toml::Value::Table(table);
+    compose::unsign_zeros(&mut value);
+    let scene: Scene =
+        serde_path_to_error::deserialize(value).map_err(|e| message::schema_error(path, e))?;
     scene.validate(path)?;
     Ok(LoadedScene {
         path: path.to_path_buf(),
@@ -69,3 +82,7 @@ impl Scene {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_compose;
+#[cfg(test)]
+mod tests_samplers;

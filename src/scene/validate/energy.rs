@@ -12,6 +12,8 @@ pub(super) fn check(c: &Check, e: &EnergySpec) -> Checked {
             "must be in (0, 180] degrees",
         );
     }
+    // Also when the bending form does not use it: a stored scene states it.
+    c.finite("energy.theta_c_deg", e.theta_c_deg)?;
     c.finite("energy.pressure", e.pressure)?;
     Ok(())
 }

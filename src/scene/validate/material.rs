@@ -56,8 +56,15 @@ fn several_types(c: &Check, m: &MaterialSpec, types: &[TypeSpec]) -> Checked {
             &format!("between 1 and {MAX_TYPES} types"),
         );
     }
+    if types.len() == 1 && m.line_tension != 0.0 {
+        return Err(c.fail(
+            "material.line_tension",
+            "needs two or more [[material.types]] (one type has no unlike edges)",
+        ));
+    }
     let mut sum = 0.0;
     for (i, t) in types.iter().enumerate() {
+        name(c, i, &t.name)?;
         c.positive(&format!("material.types[{i}].eps"), t.eps)?;
         c.non_negative(&format!("material.types[{i}].kappa"), t.kappa)?;
         if !(0.0..=1.0).contains(&t.fraction) {
@@ -79,4 +86,28 @@ fn several_types(c: &Check, m: &MaterialSpec, types: &[TypeSpec]) -> Checked {
         return c.out_of_range("material.types", Num(sum), "fractions must sum to 1");
     }
     Ok(())
+}
+
+/// Longest type name (names are stored comma-joined in the output file).
+const MAX_TYPE_NAME: usize = 64;
+
+fn name(c: &Check, i: usize, n: &str) -> Checked {
+    let key = format!("material.types[{i}].name");
+    let long = format!("is longer than {MAX_TYPE_NAME} characters");
+    let why = if n.is_empty() {
+        "is empty"
+    } else if n.chars().count() > MAX_TYPE_NAME {
+        &long
+    } else if n.contains('\0') {
+        "contains a NUL character"
+    } else if n.chars().any(char::is_control) {
+        "contains a control character (names must be printable)"
+    } else if n.contains(',') {
+        "contains a comma (the output file stores the names comma-separated)"
+    } else if n.trim() != n {
+        "starts or ends with white space"
+    } else {
+        return Ok(());
+    };
+    Err(c.fail(&key, format!("{:?} {why}", clip(n))))
 }

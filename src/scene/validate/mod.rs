@@ -3,8 +3,10 @@
 
 mod energy;
 mod initial;
+mod ladders;
 mod material;
 mod mesh;
+mod methods;
 mod output;
 mod sampler;
 

@@ -1,10 +1,11 @@
-//! `[sampler]` and `[sampler.schedule]`: the method, its length and step, the quench,
-//! the temperature ladder of tempering and the cooling schedule.
+//! `[sampler]` and `[sampler.schedule]`: the method, its length and step, the number of
+//! replicas, burn-in, the quench and the cooling schedule. The tempering ladders are in
+//! `ladders.rs`, the population and HMC tables in `methods.rs`.
 
-use super::{Check, Checked};
+use super::{ladders, methods, Check, Checked};
 use crate::sampler::schedule::ScheduleKind;
 use crate::scene::message::Num;
-use crate::scene::{Ladder, SamplerKind, SamplerSpec, Scene, ScheduleSpec};
+use crate::scene::{Ladder, SamplerKind, Scene, ScheduleSpec, MAX_REPLICAS};
 
 pub(super) fn check(c: &Check, scene: &Scene) -> Checked {
     let s = &scene.sampler;
@@ -17,12 +18,23 @@ pub(super) fn check(c: &Check, scene: &Scene) -> Checked {
             "must be <= 1 (the rest length)",
         );
     }
+    if !(1..=MAX_REPLICAS).contains(&s.replicas) {
+        return c.out_of_range(
+            "sampler.replicas",
+            s.replicas,
+            &format!("must be between 1 and {MAX_REPLICAS}"),
+        );
+    }
+    // Keys the current method does not use are still numbers the file states.
+    c.finite("sampler.t_min", s.t_min)?;
+    c.finite("sampler.t_max", s.t_max)?;
+    if let Ladder::List(l) = &s.ladder {
+        for (i, &t) in l.iter().enumerate() {
+            c.finite(&format!("sampler.ladder[{i}]"), t)?;
+        }
+    }
     if let Some(sc) = &s.schedule {
         schedule(c, sc)?;
-    }
-    match s.kind {
-        SamplerKind::Anneal => {}
-        SamplerKind::Tempering => tempering(c, s)?,
     }
     if s.burnin > s.sweeps {
         return c.out_of_range(
@@ -31,9 +43,54 @@ pub(super) fn check(c: &Check, scene: &Scene) -> Checked {
             &format!("must be <= sweeps = {}", s.sweeps),
         );
     }
+    for (table, given) in [
+        (
+            "sampler.population",
+            s.population.is_some() && s.kind != SamplerKind::Population,
+        ),
+        (
+            "sampler.parameter_ladder",
+            s.parameter_ladder.is_some() && s.kind != SamplerKind::Tempering,
+        ),
+    ] {
+        if given {
+            let needs = if table == "sampler.population" {
+                "population"
+            } else {
+                "tempering"
+            };
+            return Err(c.fail(
+                table,
+                format!(
+                    "only allowed with sampler.kind = \"{needs}\" (here {:?})",
+                    kind_name(s.kind)
+                ),
+            ));
+        }
+    }
+    match s.kind {
+        SamplerKind::Anneal => {}
+        SamplerKind::Tempering => ladders::tempering(c, scene)?,
+        SamplerKind::Population => {
+            if let Some(p) = &s.population {
+                methods::population(c, p)?;
+            }
+        }
+    }
+    if let Some(h) = &s.hmc {
+        methods::hmc(c, h, s.burnin)?;
+    }
     c.positive("sampler.quench_tolerance", s.quench_tolerance)?;
     c.at_least_one("sampler.quench_max_iterations", s.quench_max_iterations)?;
     Ok(())
+}
+
+fn kind_name(k: SamplerKind) -> &'static str {
+    match k {
+        SamplerKind::Anneal => "anneal",
+        SamplerKind::Tempering => "tempering",
+        SamplerKind::Population => "population",
+    }
 }
 
 fn schedule(c: &Check, sc: &ScheduleSpec) -> Checked {
@@ -53,59 +110,18 @@ fn schedule(c: &Check, sc: &ScheduleSpec) -> Checked {
                 );
             }
         }
+        // T(n) = t_start (t_end / t_start)^x: the ratio itself must be a normal number.
+        let ratio = sc.t_end / sc.t_start;
+        if !(ratio.is_normal()) {
+            return c.out_of_range(
+                "sampler.schedule.t_end",
+                Num(sc.t_end),
+                &format!(
+                    "an exponential schedule needs t_end / t_start (here {}) finite and normal",
+                    Num(ratio)
+                ),
+            );
+        }
     }
     c.positive("sampler.schedule.exponent", sc.exponent)
-}
-
-fn tempering(c: &Check, s: &SamplerSpec) -> Checked {
-    if s.replicas < 1 {
-        return c.out_of_range("sampler.replicas", s.replicas, "must be >= 1");
-    }
-    c.at_least_one("sampler.exchange_every", s.exchange_every)?;
-    match &s.ladder {
-        Ladder::Geometric | Ladder::Adaptive => {
-            c.positive("sampler.t_min", s.t_min)?;
-            c.positive("sampler.t_max", s.t_max)?;
-            if s.t_min > s.t_max {
-                return c.out_of_range(
-                    "sampler.t_min",
-                    Num(s.t_min),
-                    &format!("must be <= t_max = {}", Num(s.t_max)),
-                );
-            }
-            if s.ladder == Ladder::Adaptive && s.burnin < s.exchange_every.saturating_mul(100) {
-                return c.out_of_range(
-                    "sampler.burnin",
-                    s.burnin,
-                    &format!(
-                        "an adaptive ladder needs a burn-in of at least 100 exchange rounds ({} sweeps)",
-                        s.exchange_every.saturating_mul(100)
-                    ),
-                );
-            }
-        }
-        Ladder::List(l) => {
-            if l.len() != s.replicas {
-                return c.out_of_range(
-                    "sampler.ladder",
-                    l.len(),
-                    &format!(
-                        "the list needs one temperature per replica ({})",
-                        s.replicas
-                    ),
-                );
-            }
-            for (i, &t) in l.iter().enumerate() {
-                c.positive(&format!("sampler.ladder[{i}]"), t)?;
-                if i > 0 && t <= l[i - 1] {
-                    return c.out_of_range(
-                        &format!("sampler.ladder[{i}]"),
-                        Num(t),
-                        "the list must increase strictly",
-                    );
-                }
-            }
-        }
-    }
-    Ok(())
 }
