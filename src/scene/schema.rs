@@ -293,6 +293,8 @@ impl SamplerSpec {
                     let ratio = hi / lo;
                     if ratio.is_finite() {
                         lo * ratio.powf(x)
+                    } else if i == 0 {
+                        lo
                     } else {
                         (lo.ln() + (hi.ln() - lo.ln()) * x).exp().min(hi)
                     }

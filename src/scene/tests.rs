@@ -97,3 +97,92 @@ fn overrides_apply_before_validation() {
     let e = parse(p, SMALL, &[long]).unwrap_err().to_string();
     assert!(e.len() < 400, "{e}");
 }
+
+/// Seeds cover the whole u64 range, as integers below 2^63 and quoted strings above,
+/// by --seed/--set and in the file alike; the stored text reads back.
+#[test]
+fn seeds_cover_the_whole_u64_range() {
+    let p = Path::new("s.toml");
+    for seed in [0u64, 7, i64::MAX as u64, 1 << 63, u64::MAX] {
+        let s = parse(p, SMALL, &[format!("seed={seed}")]).unwrap().scene;
+        assert_eq!(s.seed, seed);
+        let text = s.to_toml();
+        assert_eq!(ok(&text).seed, seed, "{text}");
+        if seed <= i64::MAX as u64 {
+            assert!(text.starts_with(&format!("seed = {seed}\n")), "{text}");
+        } else {
+            assert!(text.starts_with(&format!("seed = \"{seed}\"\n")), "{text}");
+        }
+    }
+    assert_eq!(
+        ok(&format!("seed = \"18446744073709551615\"\n{SMALL}")).seed,
+        u64::MAX
+    );
+    for bad in [
+        "-1",
+        "\"18446744073709551616\"",
+        "\"+5\"",
+        "\" 5\"",
+        "\"0x10\"",
+        "1.5",
+    ] {
+        let e = err(&format!("seed = {bad}\n{SMALL}"));
+        assert!(e.contains("`seed`"), "{bad}: {e}");
+    }
+}
+
+/// A signed zero is read as zero (kappa = -0.0 once gave gamma = -inf).
+#[test]
+fn negative_zeros_are_read_as_zeros() {
+    let s = ok(
+        "[mesh]\np = 3\nq = 1\n[material]\neps = 2.0\nkappa = -0.0\n[energy]\npressure = -0.0\n",
+    );
+    assert_eq!(s.material.kappa.map(f64::to_bits), Some(0.0f64.to_bits()));
+    assert_eq!(s.energy.pressure.to_bits(), 0.0f64.to_bits());
+    assert!(!s.to_toml().contains("-0"));
+    let s = parse(
+        Path::new("s.toml"),
+        SMALL,
+        &["material.line_tension=-0.0".into()],
+    );
+    assert_eq!(s.unwrap().scene.material.line_tension.to_bits(), 0);
+}
+
+/// The geometric ladder: the formula of earlier versions bit for bit where t_max / t_min
+/// is finite, and finite up to t_max where it overflows.
+#[test]
+fn the_geometric_ladder_is_finite_at_every_slot() {
+    let t = format!("{SMALL}[sampler]\nkind = \"tempering\"\nreplicas = 8\n");
+    let s = ok(&format!("{t}t_min = 7.7e-4\nt_max = 1e-3\n")).sampler;
+    let old: Vec<f64> = (0..8)
+        .map(|i| 7.7e-4 * (1e-3f64 / 7.7e-4).powf(i as f64 / 7.0))
+        .collect();
+    assert_eq!(s.base_ladder(), old);
+    let s = ok(&format!("{t}t_min = 1e-3\nt_max = 1e308\n")).sampler;
+    let l = s.base_ladder();
+    assert_eq!(l[0], 1e-3);
+    assert!(l.iter().all(|x| x.is_finite() && *x > 0.0), "{l:?}");
+    assert!(l.windows(2).all(|w| w[0] < w[1]), "{l:?}");
+    assert!((l[7] / 1e308 - 1.0).abs() < 1e-12, "{}", l[7]);
+    let s = ok(&format!(
+        "{t}t_min = 5e-324\nt_max = 1.7976931348623157e308\n"
+    ))
+    .sampler;
+    assert!(s.base_ladder().iter().all(|x| x.is_finite() && *x > 0.0));
+}
+
+#[test]
+fn numbers_in_messages_are_compact() {
+    let e = err("[mesh]\np = 3\nq = 1\n[material]\neps = 2.0\nkappa = -1e300\n");
+    assert!(
+        e.contains("`material.kappa`: -1e300 is out of range"),
+        "{e}"
+    );
+    let e = err(&format!(
+        "{SMALL}[sampler]\nkind = \"tempering\"\nt_min = 1e300\nt_max = 1e200\n"
+    ));
+    assert!(
+        e.contains("1e300 is out of range: must be <= t_max = 1e200"),
+        "{e}"
+    );
+}

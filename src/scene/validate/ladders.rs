@@ -135,11 +135,10 @@ fn parameter(c: &Check, scene: &Scene, pl: &ParameterLadderSpec) -> Checked {
     }
     let v = &pl.values;
     if v.len() < 2 {
-        return c.out_of_range(
+        return Err(c.fail(
             "sampler.parameter_ladder.values",
-            format!("a list of {}", v.len()),
-            "needs at least 2 values",
-        );
+            format!("has {} value(s): a ladder needs at least 2", v.len()),
+        ));
     }
     if v.len() != s.replicas {
         return c.out_of_range(
