@@ -472,6 +472,8 @@ corpus! {
     output_checkpoint_seconds_negative,
     output_checkpoint_seconds_nan,
     output_checkpoint_dir_missing,
+    output_checkpoint_empty,
+    output_checkpoint_dot,
     // TOML syntax.
     syntax_double_equals,
     syntax_unclosed_table,

@@ -13,6 +13,14 @@ pub(super) fn check(c: &Check, o: &OutputSpec) -> Checked {
         c.positive("output.checkpoint_seconds", t)?;
     }
     if let Some(cp) = &o.checkpoint {
+        // Whatever directory it is resolved against, such a name is never a file.
+        let last = Path::new(cp).file_name();
+        if cp.is_empty() || cp.ends_with('/') || last.is_none() || cp.contains('\0') {
+            return Err(c.fail(
+                "output.checkpoint",
+                format!("{:?} does not name a file", crate::scene::message::clip(cp)),
+            ));
+        }
         let dir = Path::new(cp).parent().filter(|d| !d.as_os_str().is_empty());
         if let Some(d) = dir.filter(|d| !d.is_dir()) {
             return Err(c.fail(
