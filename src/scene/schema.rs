@@ -220,6 +220,14 @@ impl LadderKey {
             LadderKey::ThetaC => scene.energy.theta_c_deg,
         }
     }
+
+    /// `scene` with the key set to `value`: the Hamiltonian of a slot carrying `value`.
+    pub fn set(self, scene: &mut Scene, value: f64) {
+        match self {
+            LadderKey::LineTension => scene.material.line_tension = value,
+            LadderKey::ThetaC => scene.energy.theta_c_deg = value,
+        }
+    }
 }
 
 /// `[sampler.parameter_ladder]`: only with `kind = "tempering"`; slot s runs the scene's

@@ -186,3 +186,25 @@ fn numbers_in_messages_are_compact() {
         "{e}"
     );
 }
+
+/// Every shipped scene reads, and its stored text reads back as the same scene and the
+/// same text (what resume and sweep skip detection compare).
+#[test]
+fn shipped_scenes_read_and_their_stored_text_is_a_fixed_point() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("runs");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let path = e.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        if path.extension().is_none_or(|x| x != "toml") || text.contains("[grid]") {
+            continue;
+        }
+        let s = load(&path, &[]).unwrap_or_else(|e| panic!("{e}")).scene;
+        let stored = s.to_toml();
+        let again = parse(Path::new("stored"), &stored, &[]).unwrap().scene;
+        assert_eq!(again, s, "{}", path.display());
+        assert_eq!(again.to_toml(), stored, "{}", path.display());
+        n += 1;
+    }
+    assert!(n >= 5, "only {n} scenes in runs/");
+}

@@ -156,6 +156,10 @@ fn a_line_tension_ladder() {
     assert_eq!(pl.key, LadderKey::LineTension);
     assert_eq!(pl.values, vec![0.5, 0.3, 0.0, 1.0]);
     assert_eq!(pl.key.scene_value(&s), 0.5);
+    let mut slot2 = s.clone();
+    pl.key.set(&mut slot2, pl.values[2]);
+    assert_eq!(slot2.material.line_tension, 0.0);
+    assert_eq!(LadderKey::LineTension.scene_value(&slot2), 0.0);
     // replicas defaults to the number of values, and is stored.
     assert_eq!(s.sampler.replicas, 4);
     assert!(s.to_toml().contains("replicas = 4\n"));
@@ -208,6 +212,10 @@ fn a_critical_angle_ladder() {
         LadderKey::ThetaC
     );
     assert_eq!(s.sampler.replicas, 3);
+    let mut slot1 = s.clone();
+    LadderKey::ThetaC.set(&mut slot1, 6.0);
+    assert_eq!((slot1.energy.theta_c_deg, s.energy.theta_c_deg), (6.0, 4.0));
+    assert_eq!(LadderKey::ThetaC.name(), "energy.theta_c_deg");
     for (values, key) in [
         ("[4.0, 0.0]", "sampler.parameter_ladder.values[1]"),
         ("[4.0, 181.0]", "sampler.parameter_ladder.values[1]"),
