@@ -1,19 +1,33 @@
 //! Checkpoints: everything needed to continue a run exactly (positions, types, every
 //! RNG state, the ladder and its permutation, counters), as JSON with exact float
-//! round-trips. Written atomically: a temporary file, flushed and synced, then renamed,
-//! so a kill mid-write leaves the previous checkpoint intact.
+//! round-trips, sealed with a SHA-256 checksum and written atomically (a temporary file,
+//! flushed and synced, then renamed), so a kill mid-write leaves the previous checkpoint
+//! intact and a damaged or edited one is refused.
+//!
+//! File layout (format_version 2): two lines of JSON.
+//!
+//! ```text
+//! {"format":"vesica-checkpoint","format_version":2,"bytes":N,"sha256":"<64 hex>"}
+//! {<the Checkpoint, N bytes, serde_json>}
+//! ```
+//!
+//! `bytes` and `sha256` cover the second line exactly (without its final newline).
+//! Checkpoints of format_version 1 (one line, the body alone, no checksum) are still
+//! read; `Checkpoint::verify` checks them like any other.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
+use crate::error::InputError;
 use crate::mc::{ChainState, MoveStats};
 use crate::sampler::EngineState;
-use crate::scene::InputError;
 
 pub const FORMAT: &str = "vesica-checkpoint";
-pub const FORMAT_VERSION: u32 = 1;
+/// Written by this vesica; 1 (unchecksummed) is read too.
+pub const FORMAT_VERSION: u32 = 2;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -35,6 +49,15 @@ pub struct Checkpoint {
     pub wall_seconds: f64,
 }
 
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Header {
+    format: String,
+    format_version: u32,
+    bytes: u64,
+    sha256: String,
+}
+
 /// `OUT.h5` -> `OUT.h5.checkpoint`, unless the scene names another path.
 pub fn path_for(output: &Path, scene_choice: Option<&str>) -> PathBuf {
     match scene_choice {
@@ -47,18 +70,56 @@ pub fn path_for(output: &Path, scene_choice: Option<&str>) -> PathBuf {
     }
 }
 
-pub fn write_atomic(path: &Path, cp: &Checkpoint) -> std::io::Result<()> {
+/// The temporary file a checkpoint is written to before its rename.
+pub fn tmp_path(path: &Path) -> PathBuf {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    {
-        let f = std::fs::File::create(&tmp)?;
-        let mut w = std::io::BufWriter::new(f);
-        serde_json::to_writer(&mut w, cp).map_err(std::io::Error::other)?;
-        w.flush()?;
-        w.get_ref().sync_all()?;
+    PathBuf::from(tmp)
+}
+
+/// Removes a temporary checkpoint left by a killed writer (call with the output's lock
+/// held; a missing file is fine).
+pub fn remove_stale_tmp(path: &Path) {
+    let _ = std::fs::remove_file(tmp_path(path));
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The checkpoint as the bytes of its file (header line, body line).
+pub fn encode(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
+    let body = serde_json::to_vec(cp)?;
+    let header = Header {
+        format: FORMAT.into(),
+        format_version: FORMAT_VERSION,
+        bytes: body.len() as u64,
+        sha256: hex(&Sha256::digest(&body)),
+    };
+    let mut out = serde_json::to_vec(&header)?;
+    out.reserve(body.len() + 2);
+    out.push(b'\n');
+    out.extend_from_slice(&body);
+    out.push(b'\n');
+    Ok(out)
+}
+
+/// Writes `cp` to `path` atomically: `path.tmp`, fsync, rename, fsync of the directory.
+/// On failure the temporary file is removed and `path` is as it was.
+pub fn write_atomic(path: &Path, cp: &Checkpoint) -> std::io::Result<()> {
+    let bytes = encode(cp).map_err(std::io::Error::other)?;
+    let tmp = tmp_path(path);
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
     }
-    std::fs::rename(&tmp, path)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if let Ok(d) = std::fs::File::open(dir) {
             let _ = d.sync_all();
@@ -67,22 +128,382 @@ pub fn write_atomic(path: &Path, cp: &Checkpoint) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Reads and checks a checkpoint file: its checksum, format and version. Every failure
+/// is one line naming the file (exit 2).
 pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let bad = |m: String| InputError(format!("{}: {m}", path.display()));
-    let text = std::fs::read(path).map_err(|e| bad(format!("cannot read checkpoint: {e}")))?;
-    let cp: Checkpoint = serde_json::from_slice(&text)
-        .map_err(|e| bad(format!("truncated or corrupted checkpoint ({e})")))?;
-    if cp.format != FORMAT {
-        return Err(bad(format!(
-            "not a vesica checkpoint (format {:?})",
-            cp.format
-        )));
+    let text = std::fs::read(path).map_err(|e| {
+        bad(format!(
+            "cannot read checkpoint: {}",
+            super::fault::describe_io(&e)
+        ))
+    })?;
+    decode(&text).map_err(bad)
+}
+
+/// At most ~160 characters of a parser's complaint (serde echoes values whole).
+fn clip(s: &str) -> String {
+    let s = super::fault::one_line(s);
+    if s.chars().count() <= 160 {
+        return s;
     }
-    if cp.format_version != FORMAT_VERSION {
-        return Err(bad(format!(
-            "checkpoint format_version {}; this vesica reads {FORMAT_VERSION}",
+    let mut c: String = s.chars().take(160).collect();
+    c.push_str("...");
+    c
+}
+
+/// Checks and parses a checkpoint's bytes; Err is the reason, one line.
+pub fn decode(text: &[u8]) -> Result<Checkpoint, String> {
+    let corrupt = |e: &dyn std::fmt::Display| {
+        format!("truncated or corrupted checkpoint ({})", clip(&e.to_string()))
+    };
+    let Some(nl) = text.iter().position(|&b| b == b'\n') else {
+        // format_version 1: the body alone, on one line, no checksum.
+        let cp: Checkpoint = serde_json::from_slice(text).map_err(|e| corrupt(&e))?;
+        check_format(&cp.format, cp.format_version)?;
+        if cp.format_version != 1 {
+            return Err(format!(
+                "checkpoint format_version {} without a checksum header: damaged or edited",
+                cp.format_version
+            ));
+        }
+        return Ok(cp);
+    };
+    let header: Header = serde_json::from_slice(&text[..nl]).map_err(|e| {
+        // Not a header: maybe another file altogether.
+        match serde_json::from_slice::<serde_json::Value>(&text[..nl]) {
+            Ok(v) if v.get("format").and_then(|f| f.as_str()) != Some(FORMAT) => {
+                "not a vesica checkpoint".to_string()
+            }
+            _ => corrupt(&e),
+        }
+    })?;
+    check_format(&header.format, header.format_version)?;
+    if header.format_version < 2 {
+        return Err(format!(
+            "checkpoint format_version {} has no checksum header: damaged or edited",
+            header.format_version
+        ));
+    }
+    let rest = &text[nl + 1..];
+    let body = rest.strip_suffix(b"\n").unwrap_or(rest);
+    if (body.len() as u64) < header.bytes {
+        return Err(format!(
+            "truncated or corrupted checkpoint ({} of {} bytes)",
+            body.len(),
+            header.bytes
+        ));
+    }
+    if body.len() as u64 != header.bytes {
+        return Err(format!(
+            "corrupted checkpoint ({} bytes where the header says {})",
+            body.len(),
+            header.bytes
+        ));
+    }
+    if hex(&Sha256::digest(body)) != header.sha256.to_ascii_lowercase() {
+        return Err(
+            "checkpoint checksum mismatch: the file was damaged or edited (refusing to resume from it)"
+                .into(),
+        );
+    }
+    let cp: Checkpoint = serde_json::from_slice(body).map_err(|e| corrupt(&e))?;
+    if cp.format != FORMAT || cp.format_version != header.format_version {
+        return Err(format!(
+            "corrupted checkpoint (header says {} {}, body {:?} {})",
+            header.format,
+            header.format_version,
+            clip(&cp.format),
             cp.format_version
-        )));
+        ));
     }
     Ok(cp)
+}
+
+fn check_format(format: &str, version: u32) -> Result<(), String> {
+    if format != FORMAT {
+        return Err(format!("not a vesica checkpoint (format {:?})", clip(format)));
+    }
+    if version == 0 || version > FORMAT_VERSION {
+        return Err(format!(
+            "checkpoint format_version {version}; this vesica reads 1 to {FORMAT_VERSION}"
+        ));
+    }
+    Ok(())
+}
+
+/// What a checkpoint must agree with: the run it continues and the output file.
+#[derive(Debug, Clone)]
+pub struct Expected<'a> {
+    /// The checkpoint file (named in messages).
+    pub checkpoint: &'a Path,
+    /// The resolved scene stored in the output (`scene` attribute).
+    pub scene: &'a str,
+    /// Temperature slots (= chains) and vertices per chain.
+    pub slots: usize,
+    pub n_vertices: usize,
+    /// Vertices of each type; its length is the type count.
+    pub type_counts: &'a [usize],
+    /// `sampler.sweeps` of the run.
+    pub sweeps: u64,
+    /// Rows stored in the output: the shortest /samples and /frames dataset
+    /// ([`crate::io::h5::stored_rows`]).
+    pub stored_samples: u64,
+    pub stored_frames: u64,
+    /// (`output.sample_every`, `output.frame_every`): when given, `samples_written` and
+    /// `frames_written` must be exactly what a run writes up to `done` (one row at sweep
+    /// 0 and one at every multiple).
+    pub every: Option<(u64, u64)>,
+    /// The base ladder the scene fixes (None for an adaptive ladder).
+    pub ladder: Option<&'a [f64]>,
+}
+
+impl Checkpoint {
+    /// Checks every invariant a resume relies on against the run and its file; Err is
+    /// one line naming the checkpoint and the first violation (exit 2). After Ok, every
+    /// index a resume takes from the checkpoint is in range.
+    pub fn verify(&self, x: &Expected) -> Result<(), InputError> {
+        self.check(x).map_err(|m| {
+            InputError(format!(
+                "{}: the checkpoint does not fit the run: {}",
+                x.checkpoint.display(),
+                clip(&m)
+            ))
+        })
+    }
+
+    fn check(&self, x: &Expected) -> Result<(), String> {
+        if self.scene != x.scene {
+            return Err("it belongs to another scene than its output".into());
+        }
+        let (r, n) = (x.slots, x.n_vertices);
+        let n_types = x.type_counts.len();
+        let len = |what: &str, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(format!("{what} has {got} entries, expected {want}"))
+            }
+        };
+        if self.done > x.sweeps {
+            return Err(format!(
+                "done = {} is beyond the run's {} sweeps",
+                self.done, x.sweeps
+            ));
+        }
+        for (what, got, stored, dataset) in [
+            (
+                "samples_written",
+                self.samples_written,
+                x.stored_samples,
+                "/samples",
+            ),
+            (
+                "frames_written",
+                self.frames_written,
+                x.stored_frames,
+                "/frames",
+            ),
+        ] {
+            if got == 0 {
+                return Err(format!("{what} = 0; a run writes its first row at sweep 0"));
+            }
+            if got > stored {
+                return Err(format!(
+                    "{what} = {got} but the output holds {stored} rows of {dataset}"
+                ));
+            }
+        }
+        if let Some((se, fe)) = x.every {
+            for (what, got, every) in [
+                ("samples_written", self.samples_written, se),
+                ("frames_written", self.frames_written, fe),
+            ] {
+                let want = 1 + self.done / every.max(1);
+                if got != want {
+                    return Err(format!(
+                        "{what} = {got}, but a run writes {want} rows up to sweep {}",
+                        self.done
+                    ));
+                }
+            }
+        }
+        finite_nonneg("max_drift", self.max_drift)?;
+        finite_nonneg("wall_seconds", self.wall_seconds)?;
+
+        len("chains", self.chains.len(), r)?;
+        len("last_stats", self.last_stats.len(), r)?;
+        for (i, c) in self.chains.iter().enumerate() {
+            let at = |m: String| format!("chains[{i}]: {m}");
+            len("x", c.x.len(), n).map_err(at)?;
+            len("types", c.types.len(), n).map_err(at)?;
+            if let Some(v) = c.x.iter().position(|p| p.iter().any(|a| !a.is_finite())) {
+                return Err(at(format!("position of vertex {v} is not finite")));
+            }
+            let mut count = vec![0usize; n_types];
+            for (v, &t) in c.types.iter().enumerate() {
+                match count.get_mut(t as usize) {
+                    Some(k) => *k += 1,
+                    None => {
+                        return Err(at(format!(
+                            "vertex {v} has type {t}; the run has {n_types} types"
+                        )))
+                    }
+                }
+            }
+            if count != x.type_counts {
+                return Err(at(format!(
+                    "type counts {count:?}, the run's are {:?}",
+                    x.type_counts
+                )));
+            }
+            if let Some(k) = c.energy.values().iter().position(|e| !e.is_finite()) {
+                return Err(at(format!(
+                    "energy.{} is not finite",
+                    crate::model::TERM_NAMES[k]
+                )));
+            }
+            if !(c.step.is_finite() && c.step > 0.0) {
+                return Err(at(format!("step = {} is not a positive number", c.step)));
+            }
+            counters(&c.stats).map_err(at)?;
+            let last = &self.last_stats[i];
+            counters(last).map_err(|m| format!("last_stats[{i}]: {m}"))?;
+            if last.displacement.tried > c.stats.displacement.tried
+                || last.swap.tried > c.stats.swap.tried
+                || last.displacement.accepted > c.stats.displacement.accepted
+                || last.swap.accepted > c.stats.swap.accepted
+            {
+                return Err(format!(
+                    "last_stats[{i}] counts more moves than chains[{i}].stats"
+                ));
+            }
+            check_swapper(c, n_types).map_err(|m| at(format!("swapper: {m}")))?;
+        }
+
+        let e = &self.engine;
+        len("engine.ladder", e.ladder.len(), r)?;
+        if let Some(t) = e.ladder.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
+            return Err(format!("engine.ladder holds {t}"));
+        }
+        if e.ladder.windows(2).any(|w| w[1] < w[0]) {
+            return Err("engine.ladder is not ascending".into());
+        }
+        if let Some(want) = x.ladder {
+            if e.ladder.as_slice() != want {
+                return Err("engine.ladder differs from the scene's ladder".into());
+            }
+        }
+        len("engine.replica_in_slot", e.replica_in_slot.len(), r)?;
+        len("engine.slot_of_replica", e.slot_of_replica.len(), r)?;
+        for (slot, &rep) in e.replica_in_slot.iter().enumerate() {
+            if e.slot_of_replica.get(rep) != Some(&slot) {
+                return Err(format!(
+                    "engine.replica_in_slot[{slot}] = {rep} disagrees with engine.slot_of_replica \
+                     (not a permutation of 0..{r})"
+                ));
+            }
+        }
+        if e.parity > 1 {
+            return Err(format!("engine.parity = {}, expected 0 or 1", e.parity));
+        }
+        let s = &e.stats;
+        let pairs = r.saturating_sub(1);
+        len("engine.stats.attempts", s.attempts.len(), pairs)?;
+        len("engine.stats.accepts", s.accepts.len(), pairs)?;
+        len("engine.stats.window_attempts", s.window_attempts.len(), pairs)?;
+        len("engine.stats.window_accepts", s.window_accepts.len(), pairs)?;
+        len("engine.stats.round_trips", s.round_trips.len(), r)?;
+        len("engine.stats.up_visits", s.up_visits.len(), r)?;
+        len("engine.stats.labelled_visits", s.labelled_visits.len(), r)?;
+        len("engine.stats.heading", s.heading.len(), r)?;
+        len("engine.stats.trip_start", s.trip_start.len(), r)?;
+        for p in 0..pairs {
+            if s.accepts[p] > s.attempts[p] || s.window_accepts[p] > s.window_attempts[p] {
+                return Err(format!("engine.stats: pair {p} accepts more than it attempts"));
+            }
+        }
+        if let Some(k) = (0..r).find(|&k| s.up_visits[k] > s.labelled_visits[k]) {
+            return Err(format!(
+                "engine.stats.up_visits[{k}] exceeds labelled_visits[{k}]"
+            ));
+        }
+        if let Some(k) = (0..r).find(|&k| s.trip_start[k].is_some_and(|t| t > s.rounds)) {
+            return Err(format!(
+                "engine.stats.trip_start[{k}] is after round {}",
+                s.rounds
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn finite_nonneg(what: &str, v: f64) -> Result<(), String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{what} = {v}, expected a finite number >= 0"))
+    }
+}
+
+fn counters(s: &MoveStats) -> Result<(), String> {
+    if s.displacement.accepted > s.displacement.tried || s.swap.accepted > s.swap.tried {
+        Err("more moves accepted than tried".into())
+    } else {
+        Ok(())
+    }
+}
+
+/// The type swapper's tables (private to `mc`, read through their serialised form):
+/// `members[t]` lists the vertices of type t, `slot[v]` is v's place in its list, and
+/// `pairs` the cumulative weights n_a n_b of the unlike type pairs.
+fn check_swapper(c: &ChainState, n_types: usize) -> Result<(), String> {
+    #[derive(Deserialize)]
+    struct Tables {
+        members: Vec<Vec<u32>>,
+        slot: Vec<u32>,
+        pairs: Vec<(u8, u8, u64)>,
+    }
+    let v = serde_json::to_value(&c.swapper).map_err(|e| e.to_string())?;
+    let t: Tables = serde_json::from_value(v).map_err(|e| e.to_string())?;
+    let n = c.types.len();
+    if t.members.len() != n_types {
+        return Err(format!(
+            "{} member lists for {n_types} types",
+            t.members.len()
+        ));
+    }
+    if t.slot.len() != n {
+        return Err(format!("{} slots for {n} vertices", t.slot.len()));
+    }
+    let mut total = 0usize;
+    for (ty, list) in t.members.iter().enumerate() {
+        total += list.len();
+        for (k, &v) in list.iter().enumerate() {
+            let v = v as usize;
+            if v >= n || c.types[v] as usize != ty || t.slot[v] as usize != k {
+                return Err(format!(
+                    "member list of type {ty} disagrees with the vertex types"
+                ));
+            }
+        }
+    }
+    if total != n {
+        return Err(format!("the member lists hold {total} of {n} vertices"));
+    }
+    let mut want = Vec::new();
+    let mut cum = 0u64;
+    for a in 0..n_types {
+        for b in a + 1..n_types {
+            let w = t.members[a].len() as u64 * t.members[b].len() as u64;
+            if w > 0 {
+                cum += w;
+                want.push((a as u8, b as u8, cum));
+            }
+        }
+    }
+    if t.pairs != want {
+        return Err("pair weights disagree with the member lists".into());
+    }
+    Ok(())
 }

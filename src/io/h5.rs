@@ -126,3 +126,25 @@ pub fn read_attr_str(loc: &Location, name: &str) -> H5Result<String> {
     let v: VarLenUnicode = loc.attr(name)?.read_scalar()?;
     Ok(v.as_str().to_string())
 }
+
+/// Rows stored in a run's file: (the shortest dataset of /samples, the shortest of
+/// /frames), the datasets of each group growing together (a reader, or a kill, may see
+/// them differ by a row). What a checkpoint may claim at most.
+pub fn stored_rows(file: &hdf5::File) -> H5Result<(u64, u64)> {
+    fn shortest(g: &Group, acc: &mut Option<u64>) -> H5Result<()> {
+        for name in g.member_names()? {
+            if let Ok(ds) = g.dataset(&name) {
+                let rows = ds.shape().first().copied().unwrap_or(0) as u64;
+                *acc = Some(acc.map_or(rows, |a| a.min(rows)));
+            } else if let Ok(sub) = g.group(&name) {
+                shortest(&sub, acc)?;
+            }
+        }
+        Ok(())
+    }
+    let mut rows = [None, None];
+    for (k, name) in ["samples", "frames"].into_iter().enumerate() {
+        shortest(&file.group(name)?, &mut rows[k])?;
+    }
+    Ok((rows[0].unwrap_or(0), rows[1].unwrap_or(0)))
+}

@@ -2,6 +2,8 @@
 //! docs/format.md.
 pub mod checkpoint;
 pub mod export;
+pub mod fault;
 pub mod h5;
+pub mod lock;
 pub mod reader;
 pub mod writer;
