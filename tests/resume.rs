@@ -173,11 +173,25 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    // From another scene: same structure, other seed.
+    // Edited, checksum left stale.
     let text = String::from_utf8(good.clone())
         .unwrap()
         .replacen("seed = 5", "seed = 6", 1);
     std::fs::write(&cp, text).unwrap();
+    let o = vesica()
+        .args(["resume", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("checksum mismatch"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // From another scene: same structure, other seed, sealed with a valid checksum.
+    let mut other = vesica::io::checkpoint::decode(&good).unwrap();
+    other.scene = other.scene.replacen("seed = 5", "seed = 6", 1);
+    std::fs::write(&cp, vesica::io::checkpoint::encode(&other).unwrap()).unwrap();
     let o = vesica()
         .args(["resume", out.to_str().unwrap()])
         .output()
@@ -190,7 +204,7 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
     );
     // Another format version.
     let text = String::from_utf8(good).unwrap().replacen(
-        "\"format_version\":1",
+        "\"format_version\":2",
         "\"format_version\":99",
         1,
     );

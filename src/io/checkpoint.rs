@@ -155,7 +155,10 @@ fn clip(s: &str) -> String {
 /// Checks and parses a checkpoint's bytes; Err is the reason, one line.
 pub fn decode(text: &[u8]) -> Result<Checkpoint, String> {
     let corrupt = |e: &dyn std::fmt::Display| {
-        format!("truncated or corrupted checkpoint ({})", clip(&e.to_string()))
+        format!(
+            "truncated or corrupted checkpoint ({})",
+            clip(&e.to_string())
+        )
     };
     let Some(nl) = text.iter().position(|&b| b == b'\n') else {
         // format_version 1: the body alone, on one line, no checksum.
@@ -222,7 +225,10 @@ pub fn decode(text: &[u8]) -> Result<Checkpoint, String> {
 
 fn check_format(format: &str, version: u32) -> Result<(), String> {
     if format != FORMAT {
-        return Err(format!("not a vesica checkpoint (format {:?})", clip(format)));
+        return Err(format!(
+            "not a vesica checkpoint (format {:?})",
+            clip(format)
+        ));
     }
     if version == 0 || version > FORMAT_VERSION {
         return Err(format!(
@@ -231,6 +237,9 @@ fn check_format(format: &str, version: u32) -> Result<(), String> {
     }
     Ok(())
 }
+
+/// The largest coordinate a checkpoint may hold (the rest length is 1).
+pub const MAX_COORD: f64 = 1e9;
 
 /// What a checkpoint must agree with: the run it continues and the output file.
 #[derive(Debug, Clone)]
@@ -340,6 +349,15 @@ impl Checkpoint {
             if let Some(v) = c.x.iter().position(|p| p.iter().any(|a| !a.is_finite())) {
                 return Err(at(format!("position of vertex {v} is not finite")));
             }
+            // Unit edges: no shell that vesica makes reaches this far from its centre.
+            if let Some(v) =
+                c.x.iter()
+                    .position(|p| p.iter().any(|a| a.abs() > MAX_COORD))
+            {
+                return Err(at(format!(
+                    "position of vertex {v} is beyond {MAX_COORD:e}"
+                )));
+            }
             let mut count = vec![0usize; n_types];
             for (v, &t) in c.types.iter().enumerate() {
                 match count.get_mut(t as usize) {
@@ -411,7 +429,11 @@ impl Checkpoint {
         let pairs = r.saturating_sub(1);
         len("engine.stats.attempts", s.attempts.len(), pairs)?;
         len("engine.stats.accepts", s.accepts.len(), pairs)?;
-        len("engine.stats.window_attempts", s.window_attempts.len(), pairs)?;
+        len(
+            "engine.stats.window_attempts",
+            s.window_attempts.len(),
+            pairs,
+        )?;
         len("engine.stats.window_accepts", s.window_accepts.len(), pairs)?;
         len("engine.stats.round_trips", s.round_trips.len(), r)?;
         len("engine.stats.up_visits", s.up_visits.len(), r)?;
@@ -420,7 +442,9 @@ impl Checkpoint {
         len("engine.stats.trip_start", s.trip_start.len(), r)?;
         for p in 0..pairs {
             if s.accepts[p] > s.attempts[p] || s.window_accepts[p] > s.window_attempts[p] {
-                return Err(format!("engine.stats: pair {p} accepts more than it attempts"));
+                return Err(format!(
+                    "engine.stats: pair {p} accepts more than it attempts"
+                ));
             }
         }
         if let Some(k) = (0..r).find(|&k| s.up_visits[k] > s.labelled_visits[k]) {

@@ -189,7 +189,10 @@ mod tests {
         let e = io::Error::from_raw_os_error(libc::ENOSPC);
         assert_eq!(describe_io(&e), "disk full (No space left on device)");
         let e = io::Error::from_raw_os_error(libc::EISDIR);
-        assert_eq!(describe_io(&e), "a directory is in the way (Is a directory)");
+        assert_eq!(
+            describe_io(&e),
+            "a directory is in the way (Is a directory)"
+        );
         let e = io::Error::from_raw_os_error(libc::EACCES);
         assert!(describe_io(&e).starts_with("permission denied"));
         let e = hdf5::Error::from(
@@ -197,7 +200,10 @@ mod tests {
              filename = 'x.h5', file descriptor = 3, errno = 28, error message = 'No space'",
         );
         let d = describe_h5(&e, Path::new("."));
-        assert!(d.starts_with("disk full (H5Fflush(): unable to flush"), "{d}");
+        assert!(
+            d.starts_with("disk full (H5Fflush(): unable to flush"),
+            "{d}"
+        );
         assert!(!d.contains("descriptor"), "{d}");
         assert_eq!(human_bytes(1_500_000), "1.5 MB");
         assert!(free_bytes(Path::new("/nonexistent-dir/x.h5")).is_some());

@@ -196,8 +196,7 @@ fn read_holder(file: &File) -> Holder {
     for attempt in 0..20 {
         let mut text = String::new();
         let mut f = file;
-        if f.seek(SeekFrom::Start(0)).is_ok() && f.take(4096).read_to_string(&mut text).is_ok()
-        {
+        if f.seek(SeekFrom::Start(0)).is_ok() && f.take(4096).read_to_string(&mut text).is_ok() {
             for line in text.lines() {
                 match line.split_once('=') {
                     Some(("pid", v)) => h.pid = v.trim().parse().ok(),
@@ -226,7 +225,7 @@ fn ofd_lock(file: &File, cmd: libc::c_int) -> std::io::Result<libc::flock> {
     fl.l_start = 0;
     fl.l_len = 0; // the whole file
     fl.l_pid = 0; // required for OFD locks
-    // SAFETY: fd is open for the lifetime of `file`.
+                  // SAFETY: fd is open for the lifetime of `file`.
     let rc = unsafe { libc::fcntl(file.as_raw_fd(), cmd, &mut fl) };
     if rc == -1 {
         Err(std::io::Error::last_os_error())
@@ -240,9 +239,7 @@ fn ofd_lock(file: &File, cmd: libc::c_int) -> std::io::Result<libc::flock> {
 fn try_lock(file: &File) -> std::io::Result<bool> {
     match ofd_lock(file, libc::F_OFD_SETLK) {
         Ok(_) => Ok(true),
-        Err(e) if matches!(e.raw_os_error(), Some(libc::EAGAIN) | Some(libc::EACCES)) => {
-            Ok(false)
-        }
+        Err(e) if matches!(e.raw_os_error(), Some(libc::EAGAIN) | Some(libc::EACCES)) => Ok(false),
         Err(e) => Err(e),
     }
 }
@@ -350,7 +347,10 @@ mod tests {
         let out = dir.path().join("o.h5");
         let a = OutputLock::acquire(&out).unwrap();
         let text = std::fs::read_to_string(lock_path(&out)).unwrap();
-        assert!(text.starts_with(&format!("pid={}\n", std::process::id())), "{text}");
+        assert!(
+            text.starts_with(&format!("pid={}\n", std::process::id())),
+            "{text}"
+        );
         let e = OutputLock::acquire(&out).unwrap_err().0;
         let want = format!(
             "{} is being written by process {} on host {} since ",
