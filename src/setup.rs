@@ -11,17 +11,15 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::InputError;
 use crate::io::writer::RunInfo;
-use crate::mc::VesicleChain;
+use crate::mc::{HmcParams, VesicleChain};
 use crate::mesh::{Mesh, Vec3};
 use crate::model::material::series;
 use crate::model::{
     Absent, Bend, Critical, LineTension, Material, Model, Pressure, SeungNelson, Term, Typed,
     Uniform,
 };
-use crate::sampler::plan::geometric;
-use crate::sampler::schedule::ScheduleKind;
 use crate::sampler::{Schedule, TemperaturePlan};
-use crate::scene::{BendKind, Ladder, LoadedScene, SamplerKind, Scene};
+use crate::scene::{BendKind, LadderKey, LoadedScene, SamplerKind, Scene};
 use crate::state::Shell;
 
 /// One vertex type as used by the run.
@@ -152,7 +150,14 @@ pub fn with_model<A: WithModel>(
 ) -> A::Output {
     if types.len() > 1 {
         let m = Typed::new(&types.iter().map(|t| (t.eps, t.kappa)).collect::<Vec<_>>());
-        if scene.material.line_tension != 0.0 {
+        // A line-tension ladder needs the term in every slot, even where the scene's own
+        // value is 0, so that all slots share one monomorphised model.
+        let ladder_needs_it = scene
+            .sampler
+            .parameter_ladder
+            .as_ref()
+            .is_some_and(|l| l.key == LadderKey::LineTension);
+        if scene.material.line_tension != 0.0 || ladder_needs_it {
             let l = LineTension {
                 gamma: scene.material.line_tension,
             };
@@ -205,38 +210,37 @@ fn pick_pressure<M: Material, B: Term<M>, L: Term<M>, A: WithModel>(
     }
 }
 
-/// The cooling of an anneal whose scene names none: linear from 1e-3 to 0.
-const DEFAULT_ANNEAL: (f64, f64) = (1e-3, 0.0);
-
-/// The temperature of every slot at every sweep, as the scene asks.
+/// The temperature of every slot at every sweep, as the scene asks: anneal and
+/// population, R slots that all follow the schedule; tempering, the ladder (optionally
+/// scaled by the schedule).
 pub fn temperature_plan(s: &Scene) -> TemperaturePlan {
     let sp = &s.sampler;
-    let schedule = sp.schedule.as_ref().map(|sc| Schedule {
+    let schedule = |sc: crate::scene::ScheduleSpec| Schedule {
         kind: sc.kind,
         t_start: sc.t_start,
         t_end: sc.t_end,
         exponent: sc.exponent,
         sweeps: sp.sweeps,
-    });
+    };
     match sp.kind {
-        SamplerKind::Anneal => TemperaturePlan::annealing(
-            schedule.unwrap_or(Schedule {
-                kind: ScheduleKind::Linear,
-                t_start: DEFAULT_ANNEAL.0,
-                t_end: DEFAULT_ANNEAL.1,
-                exponent: 2.0,
-                sweeps: sp.sweeps,
-            }),
-            1,
-        ),
+        SamplerKind::Anneal | SamplerKind::Population => {
+            TemperaturePlan::annealing(schedule(sp.schedule_or_default()), sp.replicas)
+        }
         SamplerKind::Tempering => {
-            let ladder = match &sp.ladder {
-                Ladder::List(l) => l.clone(),
-                Ladder::Geometric | Ladder::Adaptive => geometric(sp.t_min, sp.t_max, sp.replicas),
-            };
-            TemperaturePlan::ladder(ladder, schedule)
+            TemperaturePlan::ladder(sp.base_ladder(), sp.schedule.clone().map(schedule))
         }
     }
+}
+
+/// The HMC move of a scene's chains, if it asks for one.
+pub fn hmc_params(scene: &Scene) -> Option<HmcParams> {
+    scene.sampler.hmc.as_ref().map(|h| HmcParams {
+        every: h.every,
+        steps: h.steps as u32,
+        dt: h.dt,
+        target_acceptance: h.target_acceptance,
+        adapt_sweeps: if h.adapt { scene.sampler.burnin } else { 0 },
+    })
 }
 
 /// A starting configuration taken from an earlier run (`[initial] from = "old.h5"`).
@@ -295,6 +299,7 @@ pub fn make_chains<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     slots: usize,
     initial: Option<&Initial>,
 ) -> Vec<VesicleChain<M, B, L, P>> {
+    let hmc = hmc_params(scene);
     (0..slots)
         .map(|r| {
             let mut rng = stream(scene.seed, r as u64 + 1);
@@ -305,7 +310,12 @@ pub fn make_chains<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
                     Shell::new(&model.mesh, model.mesh.positions.clone(), t)
                 }
             };
-            VesicleChain::new(model.clone(), shell, types.len(), rng, scene.sampler.step)
+            let chain =
+                VesicleChain::new(model.clone(), shell, types.len(), rng, scene.sampler.step);
+            match hmc {
+                Some(p) => chain.with_hmc(p),
+                None => chain,
+            }
         })
         .collect()
 }
@@ -344,7 +354,12 @@ pub fn run_info(
             f64::NAN
         },
         pressure: scene.energy.pressure,
-        sampler: if tempering { "tempering" } else { "anneal" }.into(),
+        sampler: match scene.sampler.kind {
+            SamplerKind::Anneal => "anneal",
+            SamplerKind::Tempering => "tempering",
+            SamplerKind::Population => "population",
+        }
+        .into(),
         tempering,
     }
 }

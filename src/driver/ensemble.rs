@@ -2,18 +2,26 @@
 //! for the scene's energy terms (the move loop dispatches statically); above it, the
 //! driver is compiled once and calls the ensemble through `dyn Ensemble`, once per block
 //! of sweeps, never per move.
+//!
+//! Engines: `Tempering` (a ladder of slots with exchanges; with a parameter ladder each
+//! slot also has its own Hamiltonian; independent restarts are the same engine without
+//! exchanges) and `Population` (population annealing).
 
 use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use crate::io::best::{Best, PopulationRecord};
 use crate::io::writer::Frame;
 use crate::mc::{ChainState, MoveStats, VesicleChain};
-use crate::mesh::Mesh;
+use crate::mesh::{Mesh, Vec3};
 use crate::minimize::{self, QuenchOptions, QuenchReport};
-use crate::model::{Energies, Material, Model, Term};
-use crate::sampler::{EngineState, ExchangeStats, TemperaturePlan, Tempering};
-use crate::scene::Scene;
+use crate::model::{Energies, Material, Model, Parameter, Term};
+use crate::sampler::{
+    EngineState, ExchangeStats, Population, PopulationOptions, PopulationState, Resampling,
+    TemperaturePlan, Tempering,
+};
+use crate::scene::{self, LadderKey, SamplerKind, Scene};
 use crate::setup::{make_chains, stream, with_model, Initial, TypeInfo, WithModel};
 use crate::state::Shell;
 
@@ -27,13 +35,20 @@ pub struct SlotReading {
     pub stats: MoveStats,
 }
 
+/// Everything a checkpoint needs of the chains and the engine.
+pub struct EnsembleState {
+    pub chains: Vec<ChainState>,
+    pub engine: EngineState,
+    pub population: Option<PopulationState>,
+}
+
 /// What the driver needs of a run's chains, whatever the energy terms.
 pub trait Ensemble: Send {
     fn slots(&self) -> usize;
     fn n_vertices(&self) -> usize;
     fn term_names(&self) -> Vec<&'static str>;
     /// Sweeps `first .. first + count` of every replica, in parallel, each slot at the
-    /// plan's temperature for each sweep.
+    /// plan's temperature for each sweep (population: held per temperature step).
     fn run_block(&mut self, first: u64, count: u64, plan: &TemperaturePlan);
     /// One exchange round between neighbouring slots at these temperatures.
     fn exchange(&mut self, temperatures: &[f64]);
@@ -41,79 +56,190 @@ pub trait Ensemble: Send {
     fn reset_exchange_stats(&mut self);
     fn ladder(&self) -> &[f64];
     fn replica_in_slot(&self) -> &[usize];
-    fn exchange_stats(&self) -> &ExchangeStats;
+    fn exchange_stats(&self) -> Option<&ExchangeStats>;
+    /// The slots whose configurations count for the ground state: slot 0 of a ladder,
+    /// every slot of restarts and of a population.
+    fn target_slots(&self) -> usize;
     /// Recomputes every replica's energy (re-synchronising the running value), in slot order.
     fn read_slots(&mut self) -> Vec<SlotReading>;
     /// The configurations of every slot, slot 0 first.
     fn frame(&self, step: u64) -> Frame;
+    /// One slot's configuration, with its fresh energy.
+    fn snapshot(&self, step: u64, slot: usize) -> Best;
     /// The term and vertex that make a slot's energy non-finite.
     fn diagnose_non_finite(&self, slot: usize) -> Option<(&'static str, usize)>;
-    /// Everything a checkpoint needs of the chains and the engine.
-    fn state(&self) -> (Vec<ChainState>, EngineState);
+    fn state(&self) -> EnsembleState;
     /// Relaxes every slot's configuration to its local minimum, in parallel.
     fn quench(&mut self, opts: &QuenchOptions) -> Vec<QuenchReport>;
+    /// Relaxes a copy of a configuration under slot 0's Hamiltonian.
+    fn quench_copy(&self, best: &Best, opts: &QuenchOptions) -> (QuenchReport, Vec<[f64; 3]>);
     /// Fresh energies of every slot.
     fn energies(&self) -> Vec<Energies>;
     /// Displacement moves attempted by all replicas.
     fn moves(&self) -> u64;
     /// Displacement acceptance of each replica over the whole run.
     fn acceptance(&self) -> Vec<f64>;
+    /// Population annealing's record.
+    fn population(&self) -> Option<PopulationRecord>;
+}
+
+type Chain<M, B, L, P> = VesicleChain<M, B, L, P>;
+type SharedModel<M, B, L, P> = Arc<Model<M, B, L, P>>;
+
+enum Engine<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
+    Tempering(Tempering<Chain<M, B, L, P>>),
+    Population {
+        pop: Population<Chain<M, B, L, P>>,
+        /// Sweeps per temperature step.
+        every: u64,
+        /// The slot structure of a population: identity, every base temperature 1.
+        identity: Vec<usize>,
+        ones: Vec<f64>,
+    },
 }
 
 struct VesicleEnsemble<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
-    model: Arc<Model<M, B, L, P>>,
-    engine: Tempering<VesicleChain<M, B, L, P>>,
+    /// The Hamiltonian of each slot (one shared model unless a parameter ladder).
+    models: Vec<Arc<Model<M, B, L, P>>>,
+    hamiltonian_ladder: bool,
+    targets: usize,
+    engine: Engine<M, B, L, P>,
+}
+
+impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleEnsemble<M, B, L, P> {
+    fn chains(&self) -> &[Chain<M, B, L, P>] {
+        match &self.engine {
+            Engine::Tempering(t) => &t.chains,
+            Engine::Population { pop, .. } => &pop.chains,
+        }
+    }
+
+    fn chain_in(&self, slot: usize) -> &Chain<M, B, L, P> {
+        &self.chains()[self.replica_in_slot()[slot]]
+    }
+
+    /// After an exchange of a Hamiltonian ladder: every replica runs its new slot's model
+    /// (its running energy recomputed under it).
+    fn follow_slots(&mut self) {
+        let Engine::Tempering(t) = &mut self.engine else {
+            return;
+        };
+        for (r, chain) in t.chains.iter_mut().enumerate() {
+            let m = &self.models[t.slot_of_replica[r]];
+            if !Arc::ptr_eq(&chain.model, m) {
+                chain.model = m.clone();
+                chain.energy = m.energies(&chain.shell);
+            }
+        }
+    }
+}
+
+/// beta * dE with 0 * inf = 0 (a T = 0 slot and an unchanged energy).
+fn beta_times(beta: f64, de: f64) -> f64 {
+    if de == 0.0 {
+        0.0
+    } else {
+        beta * de
+    }
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemble<M, B, L, P> {
     fn slots(&self) -> usize {
-        self.engine.slots()
+        self.chains().len()
     }
 
     fn n_vertices(&self) -> usize {
-        self.model.mesh.n_vertices()
+        self.models[0].mesh.n_vertices()
     }
 
     fn term_names(&self) -> Vec<&'static str> {
-        self.model.term_names()
+        self.models[0].term_names()
     }
 
     fn run_block(&mut self, first: u64, count: u64, plan: &TemperaturePlan) {
-        let ladder = self.engine.ladder.clone();
-        self.engine.run_sweeps(first, count, |slot, sweep| {
-            ladder[slot] * plan.factor(sweep)
-        });
+        match &mut self.engine {
+            Engine::Tempering(t) => {
+                let ladder = t.ladder.clone();
+                t.run_sweeps(first, count, |slot, sweep| {
+                    ladder[slot] * plan.factor(sweep)
+                });
+            }
+            Engine::Population { pop, every, .. } => {
+                pop.run_schedule(first, count, *every, |sweep| plan.factor(sweep));
+            }
+        }
     }
 
     fn exchange(&mut self, temperatures: &[f64]) {
-        self.engine.exchange(temperatures);
+        let Engine::Tempering(t) = &mut self.engine else {
+            return;
+        };
+        if !self.hamiltonian_ladder {
+            t.exchange(temperatures);
+            return;
+        }
+        let models = &self.models;
+        // Replica a in slot s, b in slot s + 1: swap if
+        // u < exp(beta_s [E_s(a) - E_s(b)] + beta_s+1 [E_s+1(b) - E_s+1(a)]).
+        t.exchange_by(|chains, s, a, b| {
+            let (ca, cb) = (&chains[a], &chains[b]);
+            let e_s_a = ca.energy.total();
+            let e_t_b = cb.energy.total();
+            let e_s_b = models[s].energies(&cb.shell).total();
+            let e_t_a = models[s + 1].energies(&ca.shell).total();
+            beta_times(1.0 / temperatures[s], e_s_a - e_s_b)
+                + beta_times(1.0 / temperatures[s + 1], e_t_b - e_t_a)
+        });
+        self.follow_slots();
     }
 
     fn adapt_ladder(&mut self) {
-        self.engine.adapt_ladder();
+        if let Engine::Tempering(t) = &mut self.engine {
+            t.adapt_ladder();
+        }
     }
 
     fn reset_exchange_stats(&mut self) {
-        self.engine.reset_stats();
+        if let Engine::Tempering(t) = &mut self.engine {
+            t.reset_stats();
+        }
     }
 
     fn ladder(&self) -> &[f64] {
-        &self.engine.ladder
+        match &self.engine {
+            Engine::Tempering(t) => &t.ladder,
+            Engine::Population { ones, .. } => ones,
+        }
     }
 
     fn replica_in_slot(&self) -> &[usize] {
-        &self.engine.replica_in_slot
+        match &self.engine {
+            Engine::Tempering(t) => &t.replica_in_slot,
+            Engine::Population { identity, .. } => identity,
+        }
     }
 
-    fn exchange_stats(&self) -> &ExchangeStats {
-        &self.engine.stats
+    fn exchange_stats(&self) -> Option<&ExchangeStats> {
+        match &self.engine {
+            Engine::Tempering(t) => Some(&t.stats),
+            Engine::Population { .. } => None,
+        }
+    }
+
+    fn target_slots(&self) -> usize {
+        self.targets
     }
 
     fn read_slots(&mut self) -> Vec<SlotReading> {
-        (0..self.slots())
-            .map(|slot| {
-                let replica = self.engine.replica_in_slot[slot];
-                let chain = &mut self.engine.chains[replica];
+        let order = self.replica_in_slot().to_vec();
+        let chains: &mut [Chain<M, B, L, P>] = match &mut self.engine {
+            Engine::Tempering(t) => &mut t.chains,
+            Engine::Population { pop, .. } => &mut pop.chains,
+        };
+        order
+            .into_iter()
+            .map(|replica| {
+                let chain = &mut chains[replica];
                 let (energy, drift) = chain.resync();
                 SlotReading {
                     replica,
@@ -129,8 +255,8 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
         let (r, n) = (self.slots(), self.n_vertices());
         let mut positions = Vec::with_capacity(r * n * 3);
         let mut types = Vec::with_capacity(r * n);
-        for &rep in &self.engine.replica_in_slot {
-            let sh = &self.engine.chains[rep].shell;
+        for slot in 0..r {
+            let sh = &self.chain_in(slot).shell;
             positions.extend(sh.x.iter().flat_map(|v| [v.x, v.y, v.z]));
             types.extend_from_slice(&sh.types);
         }
@@ -141,58 +267,123 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
         }
     }
 
-    fn diagnose_non_finite(&self, slot: usize) -> Option<(&'static str, usize)> {
-        let shell = &self.engine.chains[self.engine.replica_in_slot[slot]].shell;
-        self.model.diagnose_non_finite(shell)
+    fn snapshot(&self, step: u64, slot: usize) -> Best {
+        let c = self.chain_in(slot);
+        Best {
+            step,
+            slot,
+            replica: self.replica_in_slot()[slot],
+            energy: c.model.energies(&c.shell),
+            x: c.shell.x.iter().map(|v| [v.x, v.y, v.z]).collect(),
+            types: c.shell.types.clone(),
+        }
     }
 
-    fn state(&self) -> (Vec<ChainState>, EngineState) {
-        (
-            self.engine.chains.iter().map(|c| c.state()).collect(),
-            self.engine.state(),
-        )
+    fn diagnose_non_finite(&self, slot: usize) -> Option<(&'static str, usize)> {
+        let c = self.chain_in(slot);
+        c.model.diagnose_non_finite(&c.shell)
+    }
+
+    fn state(&self) -> EnsembleState {
+        let chains = self.chains().iter().map(|c| c.state()).collect();
+        match &self.engine {
+            Engine::Tempering(t) => EnsembleState {
+                chains,
+                engine: t.state(),
+                population: None,
+            },
+            Engine::Population { pop, ones, .. } => EnsembleState {
+                chains,
+                // The slot structure (identity) for the checkpoint's checks; the
+                // population's own state carries its stream.
+                engine: population_slots(ones.len()),
+                population: Some(pop.state()),
+            },
+        }
     }
 
     fn quench(&mut self, opts: &QuenchOptions) -> Vec<QuenchReport> {
-        let order = self.engine.replica_in_slot.clone();
-        let chains = &mut self.engine.chains;
-        let mut shells: Vec<(usize, Shell)> = order
+        let order = self.replica_in_slot().to_vec();
+        let chains: &mut [Chain<M, B, L, P>] = match &mut self.engine {
+            Engine::Tempering(t) => &mut t.chains,
+            Engine::Population { pop, .. } => &mut pop.chains,
+        };
+        let mut work: Vec<(SharedModel<M, B, L, P>, Shell)> = order
             .iter()
-            .map(|&rep| (rep, chains[rep].shell.clone()))
+            .map(|&rep| (chains[rep].model.clone(), chains[rep].shell.clone()))
             .collect();
-        let model = &self.model;
-        let reports: Vec<QuenchReport> = shells
+        let reports: Vec<QuenchReport> = work
             .par_iter_mut()
-            .map(|(_, sh)| minimize::quench(model, sh, opts))
+            .map(|(model, sh)| minimize::quench(model, sh, opts))
             .collect();
-        for (rep, sh) in shells {
+        for (&rep, (_, sh)) in order.iter().zip(work) {
             chains[rep].shell = sh;
         }
         reports
     }
 
+    fn quench_copy(&self, best: &Best, opts: &QuenchOptions) -> (QuenchReport, Vec<[f64; 3]>) {
+        let model = &self.models[0];
+        let x = best.x.iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect();
+        let mut shell = Shell::new(&model.mesh, x, best.types.clone());
+        let report = minimize::quench(model, &mut shell, opts);
+        (report, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect())
+    }
+
     fn energies(&self) -> Vec<Energies> {
-        self.engine
-            .replica_in_slot
-            .iter()
-            .map(|&rep| self.model.energies(&self.engine.chains[rep].shell))
+        (0..self.slots())
+            .map(|slot| {
+                let c = self.chain_in(slot);
+                c.model.energies(&c.shell)
+            })
             .collect()
     }
 
     fn moves(&self) -> u64 {
-        self.engine
-            .chains
+        self.chains()
             .iter()
             .map(|c| c.stats.displacement.tried)
             .sum()
     }
 
     fn acceptance(&self) -> Vec<f64> {
-        self.engine
-            .chains
+        self.chains()
             .iter()
             .map(|c| c.stats.displacement.rate())
             .collect()
+    }
+
+    fn population(&self) -> Option<PopulationRecord> {
+        let Engine::Population { pop, every, .. } = &self.engine else {
+            return None;
+        };
+        let o = pop.options();
+        Some(PopulationRecord {
+            history: pop.history().to_vec(),
+            ancestors: pop.ancestors().to_vec(),
+            log_weights: pop.log_weights().to_vec(),
+            ln_z: pop.ln_z(),
+            clones: pop.clones(),
+            ess_fraction: o.ess_fraction,
+            resampling: match o.resampling {
+                Resampling::Systematic => "systematic",
+                Resampling::Nearest => "nearest",
+            },
+            every: *every,
+        })
+    }
+}
+
+/// A population's slots for the checkpoint: R slots in identity order (its stream is
+/// never drawn from: the population's own state carries the resampling stream).
+fn population_slots(r: usize) -> EngineState {
+    EngineState {
+        ladder: vec![1.0; r],
+        replica_in_slot: (0..r).collect(),
+        slot_of_replica: (0..r).collect(),
+        rng: stream(0, 0),
+        parity: 0,
+        stats: ExchangeStats::new(r),
     }
 }
 
@@ -207,6 +398,7 @@ pub enum Start<'a> {
     Resume {
         chains: Vec<ChainState>,
         engine: Box<EngineState>,
+        population: Option<Box<PopulationState>>,
     },
 }
 
@@ -216,6 +408,13 @@ struct Build<'a> {
     start: Start<'a>,
 }
 
+fn parameter_of(key: LadderKey) -> Parameter {
+    match key {
+        LadderKey::LineTension => Parameter::LineTension,
+        LadderKey::ThetaC => Parameter::CriticalAngleDeg,
+    }
+}
+
 impl WithModel for Build<'_> {
     type Output = Box<dyn Ensemble>;
 
@@ -223,22 +422,100 @@ impl WithModel for Build<'_> {
         self,
         model: Model<M, B, L, P>,
     ) -> Box<dyn Ensemble> {
+        let sp = &self.scene.sampler;
         let model = Arc::new(model);
-        let engine = match self.start {
-            Start::Fresh { ladder, initial } => Tempering::new(
-                make_chains(self.scene, &model, self.types, ladder.len(), initial),
-                ladder,
-                stream(self.scene.seed, 0),
-            ),
-            Start::Resume { chains, engine } => Tempering::from_state(
-                chains
+        let r = sp.replicas;
+        let models: Vec<Arc<Model<M, B, L, P>>> = match &sp.parameter_ladder {
+            Some(l) => l
+                .values
+                .iter()
+                .enumerate()
+                .map(|(s, &v)| {
+                    if s == 0 {
+                        return model.clone();
+                    }
+                    Arc::new(
+                        model
+                            .with_parameter(parameter_of(l.key), v)
+                            .expect("validated: the ladder's term is present"),
+                    )
+                })
+                .collect(),
+            None => vec![model.clone(); r],
+        };
+        let targets = match sp.kind {
+            SamplerKind::Tempering => 1,
+            SamplerKind::Anneal | SamplerKind::Population => r,
+        };
+        let population = |pop: Population<Chain<M, B, L, P>>| Engine::Population {
+            pop,
+            every: sp.population.clone().unwrap_or_default().every,
+            identity: (0..r).collect(),
+            ones: vec![1.0; r],
+        };
+        let engine = match (self.start, sp.kind) {
+            (Start::Fresh { initial, .. }, SamplerKind::Population) => {
+                let chains = make_chains(self.scene, &model, self.types, r, initial);
+                let spec = sp.population.clone().unwrap_or_default();
+                let opts = PopulationOptions {
+                    ess_fraction: spec.ess_fraction,
+                    resampling: match spec.resampling {
+                        scene::Resampling::Systematic => Resampling::Systematic,
+                        scene::Resampling::Nearest => Resampling::Nearest,
+                    },
+                };
+                let rng = stream(self.scene.seed, 0);
+                population(Population::new(chains, rng, opts, self.scene.seed))
+            }
+            (Start::Fresh { ladder, initial }, _) => {
+                let mut chains = make_chains(self.scene, &model, self.types, ladder.len(), initial);
+                for (s, c) in chains.iter_mut().enumerate() {
+                    if !Arc::ptr_eq(&c.model, &models[s]) {
+                        c.model = models[s].clone();
+                        c.energy = models[s].energies(&c.shell);
+                    }
+                }
+                Engine::Tempering(Tempering::new(chains, ladder, stream(self.scene.seed, 0)))
+            }
+            (
+                Start::Resume {
+                    chains,
+                    population: Some(st),
+                    ..
+                },
+                _,
+            ) => {
+                let chains = chains
                     .into_iter()
                     .map(|c| VesicleChain::from_state(model.clone(), c))
-                    .collect(),
-                *engine,
-            ),
+                    .collect();
+                population(Population::from_state(chains, *st))
+            }
+            (
+                Start::Resume {
+                    chains,
+                    engine,
+                    population: None,
+                },
+                _,
+            ) => {
+                let chains = chains
+                    .into_iter()
+                    .enumerate()
+                    .map(|(rep, c)| {
+                        let slot = engine.slot_of_replica[rep];
+                        VesicleChain::from_state(models[slot].clone(), c)
+                    })
+                    .collect();
+                Engine::Tempering(Tempering::from_state(chains, *engine))
+            }
         };
-        Box::new(VesicleEnsemble { model, engine })
+        Box::new(VesicleEnsemble {
+            models,
+            hamiltonian_ladder: sp.parameter_ladder.is_some(),
+            targets,
+            engine,
+        })
     }
 }
 

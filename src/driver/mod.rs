@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use crate::error::InputError;
 pub use crate::error::RunError;
+use crate::io::best::{Best, BestRecord};
 use crate::io::checkpoint::{self, Checkpoint};
 use crate::io::writer::{Final, RunInfo, Sample, Writer};
 use crate::mc::MoveStats;
@@ -52,6 +53,8 @@ pub struct RunSummary {
     pub round_trips: u64,
     pub max_drift: f64,
     pub quench: Option<Vec<QuenchReport>>,
+    /// The lowest total energy of the target slots: final (quenched) or best seen.
+    pub best_total: Option<f64>,
     pub wall_seconds: f64,
     pub moves_per_second: f64,
 }
@@ -81,6 +84,8 @@ struct Counters {
     frames: u64,
     /// Wall-clock seconds spent before this process took over.
     wall_before: f64,
+    /// The lowest-energy configuration the target slots have shown at a sample.
+    best: Option<Best>,
 }
 
 /// Runs a scene to its output file.
@@ -126,6 +131,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
         samples: 0,
         frames: 0,
         wall_before: 0.0,
+        best: None,
     };
     drive(scene, opts, &info, &plan, ensemble, writer, counters)
 }
@@ -133,10 +139,12 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
 /// Continues an interrupted run from the checkpoint beside its output file.
 pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError> {
     // Read what the file says, and close it before the writer reopens it for appending.
-    let (status, scene_text, loaded) = {
+    let (status, scene_text, loaded, stored_rows) = {
         let f = crate::io::reader::VesicaFile::open(output)?;
         let loaded = f.loaded_scene()?;
-        (f.status, f.scene_text, loaded)
+        let rows = crate::io::h5::stored_rows(&f.file)
+            .map_err(|e| InputError(format!("{}: /samples or /frames: {e}", output.display())))?;
+        (f.status, f.scene_text, loaded, rows)
     };
     if status == "complete" {
         return Err(InputError(format!(
@@ -148,33 +156,28 @@ pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError>
     let scene = &loaded.scene;
     let cp_path = checkpoint::path_for(output, scene.output.checkpoint.as_deref());
     let cp = checkpoint::read(&cp_path)?;
-    if cp.scene != scene_text {
-        return Err(InputError(format!(
-            "{}: the checkpoint belongs to another scene than {}",
-            cp_path.display(),
-            output.display()
-        ))
-        .into());
-    }
     let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
     let types = resolve_types(scene, &mesh, &loaded.path)?;
     let n = mesh.n_vertices();
     let plan = temperature_plan(scene);
     let slots = plan.slots();
-    if cp.chains.len() != slots
-        || cp
-            .chains
-            .iter()
-            .any(|c| c.x.len() != n || c.types.len() != n)
-        || cp.engine.ladder.len() != slots
-        || cp.done > scene.sampler.sweeps
-    {
-        return Err(InputError(format!(
-            "{}: the checkpoint does not fit its scene",
-            cp_path.display()
-        ))
-        .into());
-    }
+    let counts: Vec<usize> = types.iter().map(|t| t.count).collect();
+    let fixed_ladder = (scene.sampler.kind == SamplerKind::Tempering
+        && scene.sampler.ladder != Ladder::Adaptive)
+        .then(|| plan.initial_ladder());
+    cp.verify(&checkpoint::Expected {
+        checkpoint: &cp_path,
+        scene: &scene_text,
+        slots,
+        n_vertices: n,
+        type_counts: &counts,
+        sweeps: scene.sampler.sweeps,
+        stored_samples: stored_rows.0,
+        stored_frames: stored_rows.1,
+        every: Some((scene.output.sample_every, scene.output.frame_every)),
+        ladder: fixed_ladder,
+    })?;
+    check_extras(&cp, &cp_path, slots, n, counts.len())?;
     let opts = RunOptions {
         output: output.to_path_buf(),
         force: false,
@@ -189,6 +192,8 @@ pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError>
         samples_written,
         frames_written,
         wall_seconds,
+        population,
+        best,
         ..
     } = cp;
     let ensemble = ensemble::build(
@@ -198,6 +203,7 @@ pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError>
         Start::Resume {
             chains,
             engine: Box::new(engine),
+            population: population.map(Box::new),
         },
     );
     let info = run_info(scene, &mesh, ensemble.term_names(), &types, slots);
@@ -221,8 +227,51 @@ pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError>
         samples: samples_written,
         frames: frames_written,
         wall_before: wall_seconds,
+        best,
     };
     drive(scene, &opts, &info, &plan, ensemble, writer, counters)
+}
+
+/// The parts of a checkpoint that `Checkpoint::verify` does not know: the population's
+/// state and the best configuration.
+fn check_extras(
+    cp: &Checkpoint,
+    path: &Path,
+    slots: usize,
+    n: usize,
+    n_types: usize,
+) -> Result<(), InputError> {
+    let bad = |m: String| {
+        InputError(format!(
+            "{}: the checkpoint does not fit the run: {m}",
+            path.display()
+        ))
+    };
+    if let Some(p) = &cp.population {
+        if p.log_weights.len() != slots || p.ancestors.len() != slots {
+            return Err(bad(format!(
+                "population has {} weights and {} ancestors for {slots} replicas",
+                p.log_weights.len(),
+                p.ancestors.len()
+            )));
+        }
+        if p.ancestors.iter().any(|&a| a >= slots) {
+            return Err(bad(
+                "population.ancestors names a replica beyond the run".into()
+            ));
+        }
+    }
+    if let Some(b) = &cp.best {
+        if b.x.len() != n || b.types.len() != n || b.slot >= slots || b.replica >= slots {
+            return Err(bad("best does not fit the mesh or the slots".into()));
+        }
+        if b.types.iter().any(|&t| t as usize >= n_types)
+            || b.x.iter().flatten().any(|v| !v.is_finite())
+        {
+            return Err(bad("best holds a bad type or a non-finite position".into()));
+        }
+    }
+    Ok(())
 }
 
 /// One sample: every slot's fresh energy, drift and acceptance since the last sample.
@@ -238,7 +287,14 @@ fn take_sample(ens: &mut dyn Ensemble, plan: &TemperaturePlan, c: &mut Counters)
         drift: Vec::with_capacity(r),
         replica: Vec::with_capacity(r),
     };
-    for rd in readings {
+    for (slot, rd) in readings.into_iter().enumerate() {
+        let total = rd.energy.total();
+        if slot < ens.target_slots()
+            && total.is_finite()
+            && c.best.as_ref().is_none_or(|b| total < b.energy.total())
+        {
+            c.best = Some(ens.snapshot(c.done, slot));
+        }
         c.max_drift = c
             .max_drift
             .max(rd.drift.abs() / rd.energy.total().abs().max(1.0));
@@ -256,14 +312,16 @@ fn take_sample(ens: &mut dyn Ensemble, plan: &TemperaturePlan, c: &mut Counters)
 }
 
 fn checkpoint_of(ens: &dyn Ensemble, info: &RunInfo, c: &Counters, started: Instant) -> Checkpoint {
-    let (chains, engine) = ens.state();
+    let st = ens.state();
     Checkpoint {
         format: checkpoint::FORMAT.into(),
         format_version: checkpoint::FORMAT_VERSION,
         scene: info.scene_toml.clone(),
         done: c.done,
-        chains,
-        engine,
+        chains: st.chains,
+        engine: st.engine,
+        population: st.population,
+        best: c.best.clone(),
         last_stats: c.last_stats.clone(),
         max_drift: c.max_drift,
         samples_written: c.samples,
@@ -378,19 +436,34 @@ fn drive(
     progress.finish();
 
     // The final quench: every slot's configuration relaxed to its local minimum, in
-    // parallel (each quench is deterministic on its own).
-    let quench = sp.quench.then(|| {
-        ens.quench(&QuenchOptions {
-            force_tolerance: sp.quench_tolerance,
-            max_iterations: sp.quench_max_iterations,
-        })
-    });
+    // parallel (each quench is deterministic on its own), and a copy of the best one.
+    let quench_opts = QuenchOptions {
+        force_tolerance: sp.quench_tolerance,
+        max_iterations: sp.quench_max_iterations,
+    };
+    let quench = sp.quench.then(|| ens.quench(&quench_opts));
     let done = c.done;
     let f = ens.frame(done);
     let energies = ens.energies();
+    let best = c.best.take().map(|b| {
+        let quenched = sp.quench.then(|| ens.quench_copy(&b, &quench_opts));
+        let lowest_final = energies[..ens.target_slots()]
+            .iter()
+            .map(|e| e.total())
+            .fold(f64::INFINITY, f64::min);
+        let best_total = quenched
+            .as_ref()
+            .map_or(b.energy.total(), |(q, _)| q.energy_after.total());
+        BestRecord {
+            best: b,
+            quench: quenched,
+            terms: ens.term_names(),
+            lowest_total: lowest_final.min(best_total),
+        }
+    });
     let wall = c.wall_before + started.elapsed().as_secs_f64();
     let temperatures = plan.slot_temperatures(ens.ladder(), done.saturating_sub(1));
-    let stats = ens.exchange_stats().clone();
+    let stats = ens.exchange_stats().cloned();
     let summary = RunSummary {
         output: opts.output.clone(),
         n_vertices: n,
@@ -399,10 +472,15 @@ fn drive(
         final_energies: energies.clone(),
         final_temperatures: temperatures.clone(),
         acceptance: ens.acceptance(),
-        exchange_acceptance: stats.acceptance(),
-        round_trips: stats.total_round_trips(),
+        exchange_acceptance: if tempering {
+            stats.as_ref().map(|s| s.acceptance()).unwrap_or_default()
+        } else {
+            vec![]
+        },
+        round_trips: stats.as_ref().map_or(0, |s| s.total_round_trips()),
         max_drift: c.max_drift,
         quench: quench.clone(),
+        best_total: best.as_ref().map(|b| b.lowest_total),
         wall_seconds: wall,
         moves_per_second: ens.moves() as f64 / wall,
     };
@@ -414,12 +492,14 @@ fn drive(
             temperature: temperatures,
             energies,
             replica: ens.replica_in_slot().iter().map(|&x| x as i32).collect(),
-            exchange: tempering.then_some(stats),
+            exchange: if tempering { stats } else { None },
             exchange_every: sp.exchange_every,
             ladder: ens.ladder().to_vec(),
             quench,
             wall_seconds: wall,
             threads: rayon::current_num_threads(),
+            best,
+            population: ens.population(),
         })
         .map_err(|e| fail(&e))?;
     // The run is whole: its checkpoint has nothing left to continue.

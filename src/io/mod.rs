@@ -2,8 +2,11 @@
 //! docs/format.md.
 pub mod analysis;
 pub mod atomic;
+pub mod best;
 pub mod checkpoint;
 pub mod export;
+pub mod fault;
 pub mod h5;
+pub mod lock;
 pub mod reader;
 pub mod writer;

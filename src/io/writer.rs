@@ -80,6 +80,10 @@ pub struct Final {
     pub quench: Option<Vec<crate::minimize::QuenchReport>>,
     pub wall_seconds: f64,
     pub threads: usize,
+    /// `/best`: the lowest-energy configuration of the target slots (and its quench).
+    pub best: Option<super::best::BestRecord>,
+    /// `/population`: population annealing's steps, weights and families.
+    pub population: Option<super::best::PopulationRecord>,
 }
 
 enum Record {
@@ -455,6 +459,12 @@ impl FileState {
     fn write_final(&mut self, f: &Final) -> hdf5::Result<()> {
         self.leave_swmr()?;
         let (r, n) = (self.slots, self.n);
+        if let Some(b) = &f.best {
+            super::best::write_best(self.file(), b)?;
+        }
+        if let Some(p) = &f.population {
+            super::best::write_population(self.file(), p)?;
+        }
         let g = self.file().create_group("final")?;
         write_array(&g, "positions", &[r, n, 3], &f.positions)?;
         write_array(&g, "types", &[r, n], &f.types)?;

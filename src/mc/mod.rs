@@ -41,10 +41,15 @@ pub struct Counter {
 
 impl Counter {
     /// The moves counted since an earlier reading of this counter.
+    /// The moves counted since an earlier reading of this counter (none, rate NaN, when
+    /// the reading is not earlier: a population clone inherits its parent's counters).
     pub fn since(&self, earlier: &Counter) -> Counter {
-        Counter {
-            tried: self.tried - earlier.tried,
-            accepted: self.accepted - earlier.accepted,
+        match (
+            self.tried.checked_sub(earlier.tried),
+            self.accepted.checked_sub(earlier.accepted),
+        ) {
+            (Some(tried), Some(accepted)) => Counter { tried, accepted },
+            _ => Counter::default(),
         }
     }
 

@@ -18,6 +18,10 @@ pub trait BendLaw: Send + Sync + Clone + 'static {
     fn change(&self, new: f64, old: f64) -> f64 {
         self.penalty(new) - self.penalty(old)
     }
+    /// The law with critical angle `deg`, if it has one.
+    fn with_critical_angle(&self, _deg: f64) -> Option<Self> {
+        None
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -55,6 +59,9 @@ impl BendLaw for Critical {
     #[inline(always)]
     fn penalty(&self, c: f64) -> f64 {
         1.0 - c.max(self.cos_theta_c)
+    }
+    fn with_critical_angle(&self, deg: f64) -> Option<Self> {
+        Some(Critical::from_degrees(deg))
     }
     #[inline(always)]
     fn slope(&self, c: f64) -> f64 {
@@ -143,6 +150,12 @@ impl<M: Material, L: BendLaw> Term<M> for Bend<L> {
         de
     }
 
+    fn with_parameter(&self, p: super::term::Parameter, value: f64) -> Option<Self> {
+        match p {
+            super::term::Parameter::CriticalAngleDeg => self.0.with_critical_angle(value).map(Bend),
+            super::term::Parameter::LineTension => None,
+        }
+    }
     fn add_gradient(&self, mesh: &Mesh, s: &Shell, m: &M, grad: &mut [Vec3], dn: &mut [Vec3]) {
         // dE/dn for every triangle normal, then through n = m/|m| to the corners.
         dn.iter_mut().for_each(|g| *g = Vec3::zeros());

@@ -45,4 +45,7 @@ impl<M: Material> Term<M> for LineTension {
     }
 
     fn add_gradient(&self, _: &Mesh, _: &Shell, _: &M, _: &mut [Vec3], _: &mut [Vec3]) {}
+    fn with_parameter(&self, p: super::term::Parameter, value: f64) -> Option<Self> {
+        (p == super::term::Parameter::LineTension).then_some(LineTension { gamma: value })
+    }
 }

@@ -19,7 +19,7 @@ pub use line_tension::LineTension;
 pub use material::{Material, Typed, Uniform};
 pub use pressure::Pressure;
 pub use stretch::Stretch;
-pub use term::{Absent, Displacement, Term};
+pub use term::{Absent, Displacement, Parameter, Term};
 
 use crate::mesh::{Mesh, Vec3, MAX_DEGREE};
 use crate::state::{unit_normal, Shell};
@@ -99,6 +99,20 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Model<M, B, L, P> {
             line_tension,
             pressure,
         }
+    }
+
+    /// The same model with parameter `p` set to `value` (None if no term has `p`).
+    pub fn with_parameter(&self, p: Parameter, value: f64) -> Option<Self> {
+        let mut m = self.clone();
+        if let Some(b) = self.bend.with_parameter(p, value) {
+            m.bend = b;
+            return Some(m);
+        }
+        if let Some(l) = self.line_tension.with_parameter(p, value) {
+            m.line_tension = l;
+            return Some(m);
+        }
+        None
     }
 
     /// Names of the terms present, in output order.

@@ -14,6 +14,15 @@ pub struct Displacement {
     pub normals: [Vec3; MAX_DEGREE],
 }
 
+/// A scene value a parameter ladder can vary from slot to slot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Parameter {
+    /// Gamma of the line tension.
+    LineTension,
+    /// The critical angle of critical-angle bending, in degrees.
+    CriticalAngleDeg,
+}
+
 pub trait Term<M: Material>: Send + Sync + Clone + 'static {
     /// Name used in the output file (`/final/energy/<NAME>`).
     const NAME: &'static str;
@@ -37,6 +46,10 @@ pub trait Term<M: Material>: Send + Sync + Clone + 'static {
         grad: &mut [Vec3],
         scratch: &mut [Vec3],
     );
+    /// This term with `p` set to `value`, if the term has that parameter.
+    fn with_parameter(&self, _p: Parameter, _value: f64) -> Option<Self> {
+        None
+    }
 }
 
 impl Default for Displacement {

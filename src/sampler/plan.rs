@@ -58,16 +58,3 @@ impl TemperaturePlan {
         ladder.iter().map(|t| t * f).collect()
     }
 }
-
-/// r temperatures from t_min to t_max in a constant ratio (one slot: t_min).
-pub fn geometric(t_min: f64, t_max: f64, r: usize) -> Vec<f64> {
-    (0..r)
-        .map(|i| {
-            if r == 1 {
-                t_min
-            } else {
-                t_min * (t_max / t_min).powf(i as f64 / (r - 1) as f64)
-            }
-        })
-        .collect()
-}

@@ -50,7 +50,7 @@ pub struct ExchangeStats {
 }
 
 impl ExchangeStats {
-    fn new(r: usize) -> ExchangeStats {
+    pub fn new(r: usize) -> ExchangeStats {
         ExchangeStats {
             attempts: vec![0; r.saturating_sub(1)],
             accepts: vec![0; r.saturating_sub(1)],
