@@ -1,0 +1,209 @@
+"""Low-level reading of a vesica HDF5 file (layout: docs/format.md).
+
+Every problem a user can cause (missing file, foreign file, slot or frame out of
+range) raises VesicaError, which the command-line scripts turn into one line on
+stderr and exit status 2.
+"""
+import os
+import sys
+from dataclasses import dataclass
+
+import h5py
+import numpy as np
+
+
+class VesicaError(Exception):
+    """A problem with the input that the user can fix."""
+
+
+def run_main(main):
+    """Run a script's main(), mapping VesicaError to one line on stderr and exit status 2."""
+    prog = os.path.basename(sys.argv[0])
+    try:
+        sys.exit(main())
+    except VesicaError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+def open_file(path, swmr=False):
+    """Open a vesica output file read-only (h5py.File), checking that it is one.
+
+    swmr=True opens a file that vesica writes in single-writer/multiple-reader mode
+    (scene key output.swmr = true) while it runs.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise VesicaError(f"{path}: no such file")
+    try:
+        f = h5py.File(path, "r", swmr=swmr)
+    except OSError as e:
+        msg = str(e)
+        if "lock" in msg.lower():
+            raise VesicaError(f"{path}: locked by a writer (a running vesica?); a live run is "
+                              "readable only when written with output.swmr = true, opened "
+                              "with swmr=True") from None
+        raise VesicaError(f"{path}: not an HDF5 file ({msg})") from None
+    if attr_str(f, "format") != "vesica":
+        f.close()
+        raise VesicaError(f"{path}: not a vesica file (root attribute format != \"vesica\")")
+    return f
+
+
+# Kept under its old name for scripts written against scripts/vesica_h5.py.
+open_run = open_file
+
+
+def decode(v):
+    """An attribute value as plain Python: str for strings, int/float for scalars."""
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.ndarray):
+        if v.dtype.kind in "OS":
+            return [decode(x) for x in v.tolist()]
+        return v
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def attr_str(f, name, default=None):
+    """A string attribute, whether stored as variable- or fixed-length (bytes)."""
+    v = f.attrs.get(name, default)
+    return v.decode() if isinstance(v, bytes) else v
+
+
+def dataset(f, path):
+    """A dataset that the format requires, with a clear error if it is absent."""
+    if path not in f:
+        raise VesicaError(f"{f.filename}: missing /{path} (truncated or older file?)")
+    return f[path]
+
+
+def terms(f):
+    """Energy term names from the `terms` attribute; `total` is kept out of the list."""
+    names = (attr_str(f, "terms") or "").split(",")
+    return [t.strip() for t in names if t.strip() and t.strip() != "total"]
+
+
+def n_slots(f):
+    if "final/positions" in f:
+        return f["final/positions"].shape[0]
+    if "frames/positions" in f:
+        return f["frames/positions"].shape[1]
+    return int(f.attrs.get("slots", 1))
+
+
+def samples(f):
+    """All of /samples as {path: array}, e.g. "step", "energy/total", "acceptance/swap".
+
+    A file with status "running" may have its datasets grown one after another, so
+    every array is cut to the shortest length rather than failing on a half-written row.
+    """
+    g = dataset(f, "samples")
+    dataset(f, "samples/step")
+    out = {}
+
+    def visit(name, obj):
+        if isinstance(obj, h5py.Dataset):
+            if hasattr(obj, "refresh") and f.swmr_mode:
+                obj.refresh()
+            out[name] = obj[()]
+
+    g.visititems(visit)
+    s = min(len(a) for a in out.values())
+    return {k: a[:s] for k, a in out.items()}
+
+
+def group_dict(g):
+    """A group's attributes and datasets, recursively, as one flat dict (datasets by
+    their path below the group, e.g. "energy/total")."""
+    out = {k: decode(v) for k, v in g.attrs.items()}
+
+    def visit(name, obj):
+        if isinstance(obj, h5py.Dataset):
+            out[name] = decode(obj[()])
+        else:
+            for k, v in obj.attrs.items():
+                out[f"{name}/{k}"] = decode(v)
+
+    g.visititems(visit)
+    return out
+
+
+def frame_count(f):
+    """Frames readable in full: the three /frames series cut to the shortest."""
+    return min(dataset(f, "frames/step").shape[0], dataset(f, "frames/positions").shape[0],
+               dataset(f, "frames/types").shape[0])
+
+
+def check_index(what, i, n, allow_negative):
+    lo = -n if allow_negative else 0
+    if not lo <= i < n:
+        rng = f"{lo}..{n - 1}" if n else "none stored"
+        raise VesicaError(f"{what} {i} out of range ({rng})")
+    return i % n
+
+
+@dataclass
+class Config:
+    """One configuration of one temperature slot."""
+    positions: np.ndarray   # (N,3)
+    types: np.ndarray       # (N,)
+    triangles: np.ndarray   # (F,3), outward normals
+    defects: np.ndarray     # (12,)
+    slot: int
+    step: object            # int or None when unknown
+    temperature: object     # float or None
+    energy_total: object    # float or None
+
+    def title(self):
+        """The one-line caption the snapshot uses."""
+        parts = [f"slot {self.slot}"]
+        if self.temperature is not None:
+            parts.append(f"T = {self.temperature:.4g}")
+        if self.energy_total is not None:
+            parts.append(f"E/N = {self.energy_total / len(self.positions):.6g}")
+        if self.step is not None:
+            parts.append(f"step {self.step}")
+        return "   ".join(parts)
+
+
+def read_config(f, slot=0, frame=None):
+    """One configuration: the final one, or /frames entry `frame` (negative from the end).
+
+    /final has its step in the attribute `step` (older files: the last sample's step).
+    Frames carry no energy or temperature, so those are taken from the sample taken
+    at the same step, if there is one.
+    """
+    slot = check_index("slot", slot, n_slots(f), allow_negative=False)
+    s = samples(f) if "samples" in f else None
+    if frame is None:
+        if "final/positions" not in f:
+            raise VesicaError(f"{f.filename}: no final state (status "
+                              f"\"{attr_str(f, 'status', '?')}\"): choose a stored frame")
+        pos = dataset(f, "final/positions")[slot]
+        typ = dataset(f, "final/types")[slot]
+        temp = float(dataset(f, "final/temperature")[slot])
+        etot = float(dataset(f, "final/energy/total")[slot])
+        step = f["final"].attrs.get("step")
+        if step is not None:
+            step = int(step)
+        elif s is not None and len(s["step"]):
+            step = int(s["step"][-1])
+    else:
+        k = frame_count(f)
+        frame = check_index("frame", frame, k, allow_negative=True)
+        pos = f["frames/positions"][frame, slot]
+        typ = f["frames/types"][frame, slot]
+        step = int(f["frames/step"][frame])
+        temp = etot = None
+        if s is not None:
+            hit = np.flatnonzero(s["step"] == step)
+            if hit.size:
+                if "temperature" in s:
+                    temp = float(s["temperature"][hit[0], slot])
+                if "energy/total" in s:
+                    etot = float(s["energy/total"][hit[0], slot])
+    return Config(np.asarray(pos, float), np.asarray(typ), dataset(f, "mesh/triangles")[()],
+                  dataset(f, "mesh/defects")[()], slot, step, temp, etot)
