@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One-time set-up on a fresh machine: the HDF5 C library (via apt-get where we can),
-# the Python packages of scripts/, and a release build of vesica.
+# the Python packages of scripts/requirements.txt, the vesica Python package (python/)
+# and a release build of vesica.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,13 +22,24 @@ if ! pkg-config --exists hdf5 2>/dev/null; then
   fi
 fi
 
-if ! python3 -c "import h5py, numpy, matplotlib" >/dev/null 2>&1; then
+# pip as the user's pip would run it; on a Debian-managed Python (PEP 668) the second try
+# passes --break-system-packages.
+pip_install() {
+  python3 -m pip install -q "$@" 2>/dev/null || python3 -m pip install -q --break-system-packages "$@"
+}
+
+if ! python3 -c "import h5py, numpy, matplotlib, pandas, nbclient, nbformat, ipykernel, meshio, wheel" >/dev/null 2>&1; then
   echo "setup: installing the Python packages of scripts/requirements.txt"
-  python3 -m pip install -q -r scripts/requirements.txt 2>/dev/null \
-    || python3 -m pip install -q --break-system-packages -r scripts/requirements.txt \
-    || { [ "$(id -u)" = 0 ] && apt-get install -y -qq python3-h5py python3-numpy python3-matplotlib >/dev/null; }
-  python3 -c "import h5py, numpy, matplotlib" || { echo "setup: could not install h5py, numpy, matplotlib" >&2; exit 1; }
+  pip_install -r scripts/requirements.txt \
+    || { [ "$(id -u)" = 0 ] && apt-get install -y -qq python3-h5py python3-numpy python3-matplotlib \
+           python3-pandas python3-nbclient python3-nbformat python3-ipykernel python3-wheel >/dev/null; }
+  python3 -c "import h5py, numpy, matplotlib, pandas" \
+    || { echo "setup: could not install h5py, numpy, matplotlib, pandas" >&2; exit 1; }
 fi
+
+# The vesica Python package (python/): `import vesica` from anywhere, notebooks included.
+echo "setup: installing the vesica Python package (pip install ./python)"
+pip_install --no-deps ./python || { echo "setup: pip install ./python failed" >&2; exit 1; }
 
 cargo build --release
 echo "setup: done (binary: target/release/vesica)"

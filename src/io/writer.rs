@@ -280,6 +280,13 @@ fn write_header(file: &hdf5::File, info: &RunInfo) -> hdf5::Result<()> {
     write_array(&g, "edges", &[mesh.edges.len(), 2], &edges)?;
     let defects: Vec<i32> = mesh.defects.iter().map(|&v| v as i32).collect();
     write_array(&g, "defects", &[defects.len()], &defects)?;
+    // Per-vertex defect flag (1 at the twelve five-fold vertices): a vertex attribute for
+    // XDMF / ParaView and H5MD readers, which cannot index /mesh/defects themselves.
+    let mut defect_flag = vec![0u8; n];
+    for &v in &mesh.defects {
+        defect_flag[v as usize] = 1;
+    }
+    write_array(&g, "defect_flag", &[n], &defect_flag)?;
     let x0: Vec<f64> = mesh
         .positions
         .iter()

@@ -1,0 +1,266 @@
+//! The Python package (python/vesica) and the notebook docs/examples/quickstart.ipynb
+//! on run files made here. Skipped, with a message, only when python3 is missing; a
+//! missing Python module (pandas, nbclient, ipykernel: scripts/setup.sh installs them)
+//! is a failure.
+
+mod common;
+
+use common::*;
+use std::path::Path;
+use std::process::{Command, Output};
+use std::sync::Mutex;
+use std::time::Duration;
+
+/// One at a time: a child spawned by one test would inherit HDF5 files (and their
+/// locks) that another test has open in this process.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn have_python() -> bool {
+    match Command::new("python3").arg("--version").output() {
+        Ok(o) if o.status.success() => true,
+        _ => {
+            eprintln!(
+                "SKIPPED: python3 is not installed (scripts/setup.sh installs the Python side)"
+            );
+            false
+        }
+    }
+}
+
+/// python3 with the tree's package first on the path (not an installed, maybe older, copy).
+fn python(args: &[&str]) -> Output {
+    let o = Command::new("python3")
+        .args(args)
+        .current_dir(ROOT)
+        .env("PYTHONPATH", Path::new(ROOT).join("python"))
+        .env("VESICA", env!("CARGO_BIN_EXE_vesica"))
+        .env("MPLBACKEND", "Agg")
+        .output()
+        .expect("python3");
+    assert!(
+        o.status.success(),
+        "python3 {args:?}:\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+#[test]
+fn package_reads_what_h5py_reads() {
+    if !have_python() {
+        return;
+    }
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let t_scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let a_scene = write_scene(dir.path(), "a.toml", SMALL);
+    let (t, a) = (dir.path().join("t.h5"), dir.path().join("a.h5"));
+    run_ok(&[
+        "run",
+        t_scene.to_str().unwrap(),
+        "-o",
+        t.to_str().unwrap(),
+        "-q",
+    ]);
+    run_ok(&[
+        "run",
+        a_scene.to_str().unwrap(),
+        "-o",
+        a.to_str().unwrap(),
+        "-q",
+    ]);
+    run_ok(&["analyze", t.to_str().unwrap()]);
+    let work = dir.path().join("work");
+    std::fs::create_dir(&work).unwrap();
+    let o = python(&[
+        "python/tests/check_package.py",
+        t.to_str().unwrap(),
+        a.to_str().unwrap(),
+        work.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    let passed: usize = out
+        .split_whitespace()
+        .next()
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no count in {out:?}"));
+    assert!(passed > 300, "only {passed} checks ran: {out}");
+    assert!(out.contains(" passed, 0 failed"), "{out}");
+}
+
+#[test]
+fn quickstart_notebook_executes() {
+    if !have_python() {
+        return;
+    }
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let o = python(&[
+        "python/tests/run_notebook.py",
+        "docs/examples/quickstart.ipynb",
+        dir.path().to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("PNG outputs"), "{out}");
+    // The notebook's run and pictures landed in the output directory, not in docs/.
+    for name in [
+        "quickstart.h5",
+        "quickstart_snapshot.png",
+        "quickstart_energy.png",
+    ] {
+        let p = dir.path().join(name);
+        let len = std::fs::metadata(&p)
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+            .len();
+        assert!(len > 10_000, "{} has {len} bytes", p.display());
+    }
+    assert!(!Path::new(ROOT).join("docs/examples/quickstart.h5").exists());
+    // The run the notebook made is the scene it names: 2000 sweeps, analysed.
+    let f = hdf5::File::open(dir.path().join("quickstart.h5")).unwrap();
+    let step: i64 = f
+        .group("final")
+        .unwrap()
+        .attr("step")
+        .unwrap()
+        .read_scalar()
+        .unwrap();
+    assert_eq!(step, 2000);
+    assert!(f.group("analysis/slot0").is_ok());
+}
+
+#[test]
+fn package_builds_as_a_wheel() {
+    if !have_python() {
+        return;
+    }
+    let _serial = serial();
+    // Built from a copy: setuptools writes build/ and *.egg-info beside the sources.
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("src");
+    std::fs::create_dir_all(src.join("vesica")).unwrap();
+    for f in ["pyproject.toml", "README.md"] {
+        std::fs::copy(Path::new(ROOT).join("python").join(f), src.join(f)).unwrap();
+    }
+    for e in std::fs::read_dir(Path::new(ROOT).join("python/vesica")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "py") {
+            std::fs::copy(&p, src.join("vesica").join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let wheels = dir.path().join("wheels");
+    python(&[
+        "-m",
+        "pip",
+        "wheel",
+        "--quiet",
+        "--no-deps",
+        "--no-build-isolation",
+        "--no-index",
+        "--wheel-dir",
+        wheels.to_str().unwrap(),
+        src.to_str().unwrap(),
+    ]);
+    let wheel = std::fs::read_dir(&wheels)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "whl"))
+        .expect("a wheel");
+    // A wheel is a zip: list it with python's zipfile.
+    let o = python(&[
+        "-c",
+        "import sys, zipfile; print('\\n'.join(zipfile.ZipFile(sys.argv[1]).namelist()))",
+        wheel.to_str().unwrap(),
+    ]);
+    let names = String::from_utf8_lossy(&o.stdout);
+    for m in [
+        "vesica/__init__.py",
+        "vesica/_h5.py",
+        "vesica/run.py",
+        "vesica/plot.py",
+        "vesica/view.py",
+    ] {
+        assert!(
+            names.lines().any(|l| l == m),
+            "{m} missing from the wheel:\n{names}"
+        );
+    }
+}
+
+const WATCHED: &str = r#"
+seed = 2
+[mesh]
+p = 6
+q = 3
+[material]
+eps = 2.0
+fvk = 3000.0
+[sampler]
+sweeps = 12000
+[sampler.schedule]
+kind = "linear"
+t_start = 1e-3
+t_end = 0.0
+[output]
+sample_every = 100
+frame_every = 2000
+checkpoint_every = 2000
+swmr = true
+"#;
+
+/// vesica.open(path, swmr=True) on a run being written: each call sees the rows
+/// written so far, and the run has no final state yet.
+const LIVE: &str = r#"
+import sys, time, vesica
+run = vesica.open(sys.argv[1], swmr=True)
+assert run.status == "running", run.status
+first = len(run.samples())
+for _ in range(50):
+    time.sleep(0.1)
+    now = len(run.samples())
+    if now > first:
+        break
+assert now > first, f"no growth seen: {first} -> {now}"
+df = run.samples()
+assert (df["step"].diff().dropna() == 100).all(), df["step"].tolist()
+fr = run.frames(0)
+assert fr.positions.shape[1:] == (run.n_vertices, 3) and len(fr.steps) >= 1
+try:
+    run.final(0)
+except vesica.VesicaError as e:
+    assert "no final state yet" in str(e), e
+else:
+    raise AssertionError("final() of a running file")
+print("grew", first, "->", now)
+"#;
+
+#[test]
+fn package_reads_a_live_swmr_run() {
+    if !have_python() {
+        return;
+    }
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "w.toml", WATCHED);
+    let out = dir.path().join("w.h5");
+    let mut child = spawn_run(&scene, &out, Duration::from_millis(200));
+    let o = Command::new("python3")
+        .args(["-c", LIVE, out.to_str().unwrap()])
+        .env("PYTHONPATH", Path::new(ROOT).join("python"))
+        .output()
+        .unwrap();
+    let done = child.wait().unwrap();
+    assert!(
+        o.status.success(),
+        "reader failed: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(done.success());
+}
