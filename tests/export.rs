@@ -372,25 +372,47 @@ fn parse_xml(src: &str) -> Node {
 }
 
 fn read_vtp(file: &Path) -> Parsed {
+    read_vtk_xml(file, false)
+}
+
+fn read_vtu(file: &Path) -> Parsed {
+    read_vtk_xml(file, true)
+}
+
+/// XML PolyData or (`unstructured`) UnstructuredGrid with triangle cells.
+fn read_vtk_xml(file: &Path, unstructured: bool) -> Parsed {
     let text = std::fs::read_to_string(file).unwrap();
     let root = parse_xml(&text);
     assert_eq!(root.name, "VTKFile");
-    assert_eq!(root.attr("type"), "PolyData");
-    let poly = root.one("PolyData");
+    let kind = if unstructured {
+        "UnstructuredGrid"
+    } else {
+        "PolyData"
+    };
+    assert_eq!(root.attr("type"), kind);
+    let poly = root.one(kind);
     let piece = poly.one("Piece");
     let n: usize = piece.attr("NumberOfPoints").parse().unwrap();
-    let f: usize = piece.attr("NumberOfPolys").parse().unwrap();
-    for k in ["NumberOfVerts", "NumberOfLines", "NumberOfStrips"] {
-        assert_eq!(piece.attr(k), "0");
-    }
+    let f: usize = if unstructured {
+        piece.attr("NumberOfCells").parse().unwrap()
+    } else {
+        for k in ["NumberOfVerts", "NumberOfLines", "NumberOfStrips"] {
+            assert_eq!(piece.attr(k), "0");
+        }
+        piece.attr("NumberOfPolys").parse().unwrap()
+    };
     let points = piece.one("Points").one("DataArray");
     assert_eq!(points.attr("NumberOfComponents"), "3");
     assert_eq!(points.attr("type"), "Float64");
     let x: Vec<f64> = points.numbers();
     assert_eq!(x.len(), 3 * n, "{}: Points", file.display());
-    let polys = piece.one("Polys");
+    let polys = piece.one(if unstructured { "Cells" } else { "Polys" });
     let connectivity: Vec<i64> = polys.array("connectivity").numbers();
     let offsets: Vec<i64> = polys.array("offsets").numbers();
+    if unstructured {
+        let types: Vec<i64> = polys.array("types").numbers();
+        assert_eq!(types, vec![5; f], "every cell a VTK_TRIANGLE (5)");
+    }
     assert_eq!(offsets.len(), f);
     assert_eq!(connectivity.len() as i64, *offsets.last().unwrap());
     for (i, o) in offsets.iter().enumerate() {
@@ -420,6 +442,72 @@ fn read_vtp(file: &Path) -> Parsed {
         defect,
         distance,
         time,
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// A small legacy VTK reader (ASCII, UNSTRUCTURED_GRID of triangles, POINT_DATA scalars)
+
+fn read_legacy_vtk(file: &Path) -> Parsed {
+    let text = std::fs::read_to_string(file).unwrap();
+    let mut lines = text.lines();
+    let version = lines.next().unwrap();
+    assert!(
+        version.starts_with("# vtk DataFile Version "),
+        "{version:?}"
+    );
+    let header = lines.next().unwrap();
+    assert!(header.len() <= 256, "header line of {} bytes", header.len());
+    assert_eq!(lines.next(), Some("ASCII"));
+    assert_eq!(lines.next(), Some("DATASET UNSTRUCTURED_GRID"));
+    let mut tok = lines.flat_map(|l| l.split_whitespace());
+    let mut next = || tok.next().expect("file ends early").to_string();
+    let word = |want: &str, next: &mut dyn FnMut() -> String| {
+        let w = next();
+        assert_eq!(w, want);
+    };
+    word("POINTS", &mut next);
+    let n: usize = next().parse().unwrap();
+    assert_eq!(next(), "double");
+    let x: Vec<f64> = (0..3 * n).map(|_| next().parse().unwrap()).collect();
+    word("CELLS", &mut next);
+    let f: usize = next().parse().unwrap();
+    let size: usize = next().parse().unwrap();
+    assert_eq!(size, 4 * f);
+    let mut triangles = Vec::with_capacity(3 * f);
+    for _ in 0..f {
+        assert_eq!(next(), "3", "every cell a triangle");
+        for _ in 0..3 {
+            triangles.push(next().parse::<i64>().unwrap());
+        }
+    }
+    word("CELL_TYPES", &mut next);
+    assert_eq!(next().parse::<usize>().unwrap(), f);
+    for _ in 0..f {
+        assert_eq!(next(), "5", "VTK_TRIANGLE");
+    }
+    word("POINT_DATA", &mut next);
+    assert_eq!(next().parse::<usize>().unwrap(), n);
+    let scalars = |name: &str, ty: &str, next: &mut dyn FnMut() -> String| -> Vec<String> {
+        assert_eq!(next(), "SCALARS");
+        assert_eq!(next(), name);
+        assert_eq!(next(), ty);
+        assert_eq!(next(), "1");
+        assert_eq!(next(), "LOOKUP_TABLE");
+        assert_eq!(next(), "default");
+        (0..n).map(|_| next()).collect()
+    };
+    let types = scalars("type", "int", &mut next);
+    let defect = scalars("defect", "int", &mut next);
+    let distance = scalars("distance", "double", &mut next);
+    assert!(tok.next().is_none(), "data after POINT_DATA");
+    Parsed {
+        x,
+        triangles,
+        types: types.iter().map(|s| s.parse().unwrap()).collect(),
+        defect: defect.iter().map(|s| s.parse().unwrap()).collect(),
+        distance: distance.iter().map(|s| s.parse().unwrap()).collect(),
+        time: None,
     }
 }
 
@@ -518,16 +606,38 @@ fn read_ply(file: &Path) -> Parsed {
         col("defect", "uchar"),
         col("distance", "double"),
     );
+    // Vertex colours, right after x y z (where MeshLab and ParaView look for them).
+    let rgb = [
+        col("red", "uchar"),
+        col("green", "uchar"),
+        col("blue", "uchar"),
+    ];
+    assert_eq!(rgb, [3, 4, 5], "red green blue follow x y z");
     let mut x = Vec::new();
     let (mut types, mut defect, mut distance) = (Vec::new(), Vec::new(), Vec::new());
+    let mut colours = std::collections::BTreeSet::new();
     for row in &v.rows {
         for c in [cx, cy, cz] {
             x.push(row[c].parse::<f64>().unwrap());
         }
-        types.push(row[ct].parse::<u8>().unwrap() as i64);
-        defect.push(row[cd].parse::<u8>().unwrap() as i64);
+        let (t, d) = (
+            row[ct].parse::<u8>().unwrap(),
+            row[cd].parse::<u8>().unwrap(),
+        );
+        types.push(t as i64);
+        defect.push(d as i64);
         distance.push(row[cr].parse::<f64>().unwrap());
+        let colour: Vec<u8> = rgb.iter().map(|&c| row[c].parse().unwrap()).collect();
+        // Defects red, type 0 blue-grey, other types yellow.
+        let want = match (d, t) {
+            (1, _) => [220, 30, 30],
+            (_, 0) => [153, 168, 194],
+            _ => [250, 209, 46],
+        };
+        assert_eq!(colour, want, "colour of a vertex of type {t}, defect {d}");
+        colours.insert(colour);
     }
+    assert_eq!(colours.len(), 3, "all three colours used: {colours:?}");
     assert_eq!(f.props.len(), 1);
     match &f.props[0] {
         Prop::List(name, ct, it) => {
@@ -584,9 +694,10 @@ fn python_xml_check(files: &[PathBuf]) {
     );
 }
 
-/// meshio's reading of a PLY against the stored configuration (skipped with a notice
-/// when meshio is not installed).
-fn meshio_ply_check(file: &Path, t: &Truth, c: &Conf) {
+/// meshio's reading of an exported file (PLY, .vtu, legacy .vtk) against the stored
+/// configuration: points bit for bit, triangles, type and defect point data (skipped
+/// with a notice when meshio is not installed).
+fn meshio_check(file: &Path, t: &Truth, c: &Conf) {
     if !python_has("meshio") {
         println!(
             "notice: python3 meshio not available: skipped the meshio check of {}",
@@ -598,7 +709,7 @@ fn meshio_ply_check(file: &Path, t: &Truth, c: &Conf) {
         m = meshio.read(sys.argv[1])\n\
         print(json.dumps({'points': m.points.tolist(), \
         'triangles': m.cells_dict['triangle'].tolist(), \
-        'data': {k: v.tolist() for k, v in m.point_data.items()}}))";
+        'data': {k: v.ravel().tolist() for k, v in m.point_data.items()}}))";
     let out = Command::new("python3")
         .args(["-c", script])
         .arg(file)
@@ -633,6 +744,13 @@ fn meshio_ply_check(file: &Path, t: &Truth, c: &Conf) {
         .collect();
     let want: Vec<i64> = c.types.iter().map(|&v| v as i64).collect();
     assert_eq!(types, want, "meshio: type");
+    let defect: Vec<i64> = v["data"]["defect"]
+        .as_array()
+        .unwrap_or_else(|| panic!("meshio: no defect point data in {}", file.display()))
+        .iter()
+        .map(|x| x.as_f64().unwrap() as i64)
+        .collect();
+    assert_eq!(defect, t.defect_flags(), "meshio: defect");
     println!("meshio read {} and agrees", file.display());
 }
 
@@ -774,7 +892,7 @@ fn ply_final_frames_and_series_read_back_exactly() {
         vec![out.clone()]
     );
     check(&read_ply(&out), &t, &t.final_conf(1), "final.ply slot 1");
-    meshio_ply_check(&out, &t, &t.final_conf(1));
+    meshio_check(&out, &t, &t.final_conf(1));
 
     let out = dir.path().join("f2.ply");
     export(&h5, Format::Ply, &out, 0, Some(-3), false, false).unwrap();
@@ -881,7 +999,7 @@ fn bad_files_and_bad_indices_are_one_line_refusals_that_write_nothing() {
     );
 
     // Output names.
-    let vtk = outdir.join("x.vtk");
+    let vtk = outdir.join("x.obj");
     refused(
         e(&h5, Format::Vtk, &vtk, 0, None, false),
         &vtk,
@@ -891,6 +1009,17 @@ fn bad_files_and_bad_indices_are_one_line_refusals_that_write_nothing() {
         e(&h5, Format::Vtk, &vtk, 0, None, true),
         &vtk,
         "name the output NAME.pvd",
+    );
+    let x = outdir.join("x.vtp");
+    refused(
+        e(&h5, Format::Xdmf, &x, 0, None, false),
+        &x,
+        "name the output NAME.xdmf",
+    );
+    refused(
+        e(&h5, Format::Xdmf, &outdir.join("x.xdmf"), 0, Some(0), false),
+        &h5,
+        "drop --frame",
     );
     let txt = outdir.join("x.txt");
     refused(e(&h5, Format::Ply, &txt, 0, None, false), &txt, "NAME.ply");
@@ -1056,4 +1185,425 @@ fn a_failure_midway_through_a_series_leaves_no_file() {
         let ok = export(&bad, format, &sd.join("traj"), 1, None, true, false).unwrap();
         assert_eq!(files_in(&sd).len(), ok.len());
     }
+}
+
+#[test]
+fn vtu_and_legacy_vtk_read_back_exactly_and_meshio_reads_them() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let h5 = make_run(dir.path());
+    let t = Truth::read(&h5);
+    let vtu = dir.path().join("shape.vtu");
+    assert_eq!(
+        export(&h5, Format::Vtk, &vtu, 1, None, false, false).unwrap(),
+        vec![vtu.clone()]
+    );
+    let p = read_vtu(&vtu);
+    assert_eq!(p.time, Some(300.0));
+    check(&p, &t, &t.final_conf(1), "shape.vtu");
+    python_xml_check(std::slice::from_ref(&vtu));
+    meshio_check(&vtu, &t, &t.final_conf(1));
+
+    let vtk = dir.path().join("shape.vtk");
+    export(&h5, Format::Vtk, &vtk, 0, Some(2), false, false).unwrap();
+    check(&read_legacy_vtk(&vtk), &t, &t.frame(2, 0), "shape.vtk");
+    let header = std::fs::read_to_string(&vtk).unwrap();
+    assert!(
+        header.lines().nth(1).unwrap().contains("step 150"),
+        "the step is in the header line"
+    );
+    meshio_check(&vtk, &t, &t.frame(2, 0));
+
+    // Series: .vtu frames with a .pvd collection; legacy frames without one.
+    let outdir = dir.path().join("series");
+    std::fs::create_dir(&outdir).unwrap();
+    let written = export(
+        &h5,
+        Format::Vtk,
+        &outdir.join("u.vtu"),
+        1,
+        None,
+        true,
+        false,
+    )
+    .unwrap();
+    assert_eq!(written.len(), t.k() + 1);
+    assert_eq!(written[t.k()], outdir.join("u.pvd"));
+    let root = parse_xml(&std::fs::read_to_string(&written[t.k()]).unwrap());
+    for (k, ds) in root.one("Collection").all("DataSet").iter().enumerate() {
+        assert_eq!(ds.attr("file"), format!("u_{k:04}.vtu"));
+        check(
+            &read_vtu(&outdir.join(ds.attr("file"))),
+            &t,
+            &t.frame(k, 1),
+            "u series",
+        );
+    }
+    let written = export(
+        &h5,
+        Format::Vtk,
+        &outdir.join("l.vtk"),
+        0,
+        None,
+        true,
+        false,
+    )
+    .unwrap();
+    let expect: Vec<PathBuf> = (0..t.k())
+        .map(|k| outdir.join(format!("l_{k:04}.vtk")))
+        .collect();
+    assert_eq!(written, expect, "legacy frames, no collection");
+    for (k, f) in written.iter().enumerate() {
+        check(&read_legacy_vtk(f), &t, &t.frame(k, 0), "l series");
+    }
+    meshio_check(&written[t.k() - 1], &t, &t.frame(t.k() - 1, 0));
+}
+
+// ---------------------------------------------------------------------------------
+// XDMF
+
+/// An HDF reference of the description: file, dataset, dims, Xdmf number type.
+#[derive(Debug)]
+struct HdfRef {
+    file: String,
+    path: String,
+    dims: Vec<usize>,
+    number: String,
+    precision: String,
+}
+
+fn numbers_usize(s: &str) -> Vec<usize> {
+    s.split_whitespace().map(|x| x.parse().unwrap()).collect()
+}
+
+fn hdf_ref(item: &Node) -> HdfRef {
+    assert_eq!(item.name, "DataItem");
+    assert_eq!(item.attr("Format"), "HDF");
+    let text = item.text.trim();
+    let (file, path) = text.split_once(":/").expect("FILE:/PATH");
+    HdfRef {
+        file: file.to_string(),
+        path: path.to_string(),
+        dims: numbers_usize(item.attr("Dimensions")),
+        number: item.attr("NumberType").to_string(),
+        precision: item.attr("Precision").to_string(),
+    }
+}
+
+/// The values an XDMF data item (a plain HDF item or a HyperSlab of one) stands for,
+/// read with the hdf5 crate after checking that the dataset exists with the named
+/// dims and type and that the selection lies inside it.
+fn resolve_f64(f: &hdf5::File, item: &Node, h5_name: &str) -> (Vec<usize>, Vec<f64>) {
+    let (r, start, count) = slab_of(item);
+    check_ref(f, &r, h5_name);
+    let ds = f.dataset(&r.path).unwrap();
+    let a: ndarray::ArrayD<f64> = ds.read_dyn().unwrap();
+    let v = select(&a, &start, &count);
+    (count, v)
+}
+
+fn resolve_u8(f: &hdf5::File, item: &Node, h5_name: &str) -> (Vec<usize>, Vec<u8>) {
+    let (r, start, count) = slab_of(item);
+    check_ref(f, &r, h5_name);
+    let a: ndarray::ArrayD<u8> = f.dataset(&r.path).unwrap().read_dyn().unwrap();
+    (count.clone(), select(&a, &start, &count))
+}
+
+/// (the HDF reference, start, count) of an item; a plain item selects everything.
+fn slab_of(item: &Node) -> (HdfRef, Vec<usize>, Vec<usize>) {
+    if item
+        .attrs
+        .iter()
+        .any(|(k, v)| k == "ItemType" && v == "HyperSlab")
+    {
+        let kids = item.all("DataItem");
+        assert_eq!(kids.len(), 2, "a HyperSlab has a selection and a source");
+        assert_eq!(kids[0].attr("Format"), "XML");
+        let r = hdf_ref(kids[1]);
+        let rank = r.dims.len();
+        assert_eq!(numbers_usize(kids[0].attr("Dimensions")), vec![3, rank]);
+        let sel = numbers_usize(&kids[0].text);
+        assert_eq!(sel.len(), 3 * rank);
+        let (start, stride, count) = (&sel[..rank], &sel[rank..2 * rank], &sel[2 * rank..]);
+        assert!(stride.iter().all(|&s| s == 1), "stride 1");
+        for i in 0..rank {
+            assert!(
+                start[i] + count[i] <= r.dims[i],
+                "selection {sel:?} outside {:?}",
+                r.dims
+            );
+        }
+        assert_eq!(numbers_usize(item.attr("Dimensions")), count.to_vec());
+        (r, start.to_vec(), count.to_vec())
+    } else {
+        let r = hdf_ref(item);
+        let count = r.dims.clone();
+        (r, vec![0; count.len()], count)
+    }
+}
+
+fn check_ref(f: &hdf5::File, r: &HdfRef, h5_name: &str) {
+    assert_eq!(r.file, h5_name, "the HDF5 file, relative to the XDMF file");
+    let ds = f
+        .dataset(&r.path)
+        .unwrap_or_else(|e| panic!("/{} named but absent: {e}", r.path));
+    assert_eq!(ds.shape(), r.dims, "/{}: dims", r.path);
+    let (class, size) = match ds.dtype().unwrap().to_descriptor().unwrap() {
+        hdf5::types::TypeDescriptor::Float(s) => ("Float", s as usize),
+        hdf5::types::TypeDescriptor::Integer(s) => ("Int", s as usize),
+        hdf5::types::TypeDescriptor::Unsigned(s) => ("UInt", s as usize),
+        d => panic!("/{}: type {d:?}", r.path),
+    };
+    let want = match (class, size) {
+        ("UInt", 1) => ("UChar", 1),
+        (c, s) => (c, s),
+    };
+    assert_eq!(
+        (r.number.as_str(), r.precision.parse::<usize>().unwrap()),
+        want,
+        "/{}: number type",
+        r.path
+    );
+}
+
+fn select<T: Copy>(a: &ndarray::ArrayD<T>, start: &[usize], count: &[usize]) -> Vec<T> {
+    let mut out = Vec::new();
+    for (idx, v) in a.indexed_iter() {
+        if (0..start.len()).all(|i| idx[i] >= start[i] && idx[i] < start[i] + count[i]) {
+            out.push(*v);
+        }
+    }
+    out
+}
+
+/// Every grid of the description against the file: connectivity, points, types and
+/// defect flags of each frame of each slot and of each final state.
+fn check_xdmf(xdmf: &Path, h5: &Path, h5_name: &str, t: &Truth, frames: usize) {
+    let root = parse_xml(&std::fs::read_to_string(xdmf).unwrap());
+    assert_eq!(root.name, "Xdmf");
+    let domain = root.one("Domain");
+    let f = hdf5::File::open(h5).unwrap();
+    let grids = domain.all("Grid");
+    assert_eq!(grids.len(), t.r + 1, "a collection per slot and the finals");
+    let flags: Vec<u8> = t.defect_flags().iter().map(|&d| d as u8).collect();
+    let check_grid = |g: &Node, c: &Conf, what: &str| {
+        assert_eq!(g.attr("GridType"), "Uniform");
+        let topo = g.one("Topology");
+        assert_eq!(topo.attr("TopologyType"), "Triangle");
+        assert_eq!(topo.attr("NumberOfElements"), "260");
+        let r = hdf_ref(topo.one("DataItem"));
+        check_ref(&f, &r, h5_name);
+        assert_eq!(r.path, "mesh/triangles");
+        let geo = g.one("Geometry");
+        assert_eq!(geo.attr("GeometryType"), "XYZ");
+        let (count, x) = resolve_f64(&f, geo.one("DataItem"), h5_name);
+        assert_eq!(count.iter().product::<usize>(), 3 * t.n, "{what}: points");
+        assert_eq!(x, c.x, "{what}: positions");
+        let attrs = g.all("Attribute");
+        assert_eq!(attrs.len(), 2, "{what}: type and defect");
+        for a in attrs {
+            assert_eq!(a.attr("Center"), "Node");
+            let (count, v) = resolve_u8(&f, a.one("DataItem"), h5_name);
+            assert_eq!(count.iter().product::<usize>(), t.n);
+            match a.attr("Name") {
+                "type" => assert_eq!(v, c.types, "{what}: types"),
+                "defect" => assert_eq!(v, flags, "{what}: defect flags"),
+                n => panic!("attribute {n}"),
+            }
+        }
+    };
+    for (s, g) in grids[..t.r].iter().enumerate() {
+        assert_eq!(g.attr("Name"), format!("slot{s}"));
+        assert_eq!(g.attr("CollectionType"), "Temporal");
+        let frames_of = g.all("Grid");
+        assert_eq!(frames_of.len(), frames, "slot {s}: frames named");
+        for (k, fr) in frames_of.iter().enumerate() {
+            let time: i64 = fr.one("Time").attr("Value").parse().unwrap();
+            assert_eq!(time, t.steps[k], "time = sweep");
+            check_grid(fr, &t.frame(k, s), &format!("slot {s} frame {k}"));
+        }
+    }
+    let fin = grids[t.r];
+    assert_eq!(fin.attr("Name"), "final");
+    for (s, g) in fin.all("Grid").iter().enumerate() {
+        assert_eq!(g.attr("Name"), format!("final_slot{s}"));
+        assert!(g.all("Time").is_empty());
+        check_grid(g, &t.final_conf(s), &format!("final slot {s}"));
+    }
+    assert_eq!(fin.all("Grid").len(), t.r);
+}
+
+#[test]
+fn xdmf_names_every_frame_and_final_state_by_existing_datasets() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let h5 = make_run(dir.path());
+    let t = Truth::read(&h5);
+    // Through export (the CLI's route) beside the file ...
+    let xdmf = dir.path().join("run.xdmf");
+    assert_eq!(
+        export(
+            &h5,
+            Format::Xdmf,
+            &dir.path().join("run"),
+            0,
+            None,
+            false,
+            false
+        )
+        .unwrap(),
+        vec![xdmf.clone()]
+    );
+    check_xdmf(&xdmf, &h5, "run.h5", &t, t.k());
+    python_xml_check(std::slice::from_ref(&xdmf));
+    // ... and directly, into another directory: the path is relative to the XDMF file.
+    let sub = dir.path().join("views");
+    std::fs::create_dir(&sub).unwrap();
+    let other = sub.join("v.xdmf");
+    vesica::io::xdmf::write_xdmf(&h5, &other).unwrap();
+    check_xdmf(&other, &h5, "../run.h5", &t, t.k());
+    // Nothing was copied: the description is small next to the data it names.
+    let size = std::fs::metadata(&xdmf).unwrap().len();
+    assert!(size < 40_000, "{size} bytes");
+    // An existing description is refused by export without --force, replaced with it.
+    refused(
+        export(&h5, Format::Xdmf, &xdmf, 0, None, false, false),
+        &xdmf,
+        "already exists",
+    );
+    export(&h5, Format::Xdmf, &xdmf, 0, None, false, true).unwrap();
+    let names = files_in(dir.path());
+    assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
+}
+
+#[test]
+fn xdmf_of_a_file_being_written_names_only_complete_frames() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let h5 = make_run(dir.path());
+    let t = Truth::read(&h5);
+    // As a writer mid-append leaves it: /frames/positions one row ahead of the others,
+    // no final state, no defect flag (a file older than /mesh/defect_flag).
+    let live = copy_run(&h5, dir.path(), "live.h5");
+    {
+        let f = hdf5::File::open_rw(&live).unwrap();
+        let pos = f.dataset("frames/positions").unwrap();
+        let mut shape = pos.shape();
+        shape[0] += 1;
+        pos.resize(shape).unwrap();
+        f.unlink("final").unwrap();
+        f.unlink("mesh/defect_flag").unwrap();
+    }
+    let xdmf = dir.path().join("live.xdmf");
+    vesica::io::xdmf::write_xdmf(&live, &xdmf).unwrap();
+    let root = parse_xml(&std::fs::read_to_string(&xdmf).unwrap());
+    let grids = root.one("Domain").all("Grid");
+    assert_eq!(grids.len(), t.r, "no final collection without /final");
+    let f = hdf5::File::open(&live).unwrap();
+    for (s, g) in grids.iter().enumerate() {
+        let frames = g.all("Grid");
+        assert_eq!(frames.len(), t.k(), "only the complete frames");
+        for (k, fr) in frames.iter().enumerate() {
+            let (_, x) = resolve_f64(&f, fr.one("Geometry").one("DataItem"), "live.h5");
+            assert_eq!(x, t.frame(k, s).x);
+            let names: Vec<&str> = fr.all("Attribute").iter().map(|a| a.attr("Name")).collect();
+            assert_eq!(names, vec!["type"], "no defect attribute without the flag");
+        }
+    }
+    // Refusals: not a vesica file, a missing file, a directory as the output.
+    let txt = dir.path().join("x.h5");
+    std::fs::write(&txt, "not hdf5").unwrap();
+    let r = vesica::io::xdmf::write_xdmf(&txt, &dir.path().join("x.xdmf"));
+    let msg = r.unwrap_err().to_string();
+    assert!(msg.starts_with(&txt.display().to_string()), "{msg}");
+    let r = vesica::io::xdmf::write_xdmf(&h5, dir.path());
+    assert!(r.unwrap_err().to_string().contains("directory"));
+    assert!(!dir.path().join("x.xdmf").exists());
+}
+
+/// ParaView's own reader ("XDMF Reader", Xdmf 2) on the description, where pvpython
+/// (Debian: paraview + python3-paraview) is installed: every time step's points of
+/// every slot, bit for bit, and the type and defect arrays.
+#[test]
+fn paraview_reads_the_xdmf_description() {
+    let _serial = serial();
+    let have = Command::new("pvpython")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        println!("SKIPPED: pvpython not installed (apt-get install paraview python3-paraview)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let h5 = make_run(dir.path());
+    let t = Truth::read(&h5);
+    let xdmf = dir.path().join("run.xdmf");
+    vesica::io::xdmf::write_xdmf(&h5, &xdmf).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("python/tests/pv_dump_xdmf.py");
+    let o = Command::new("pvpython")
+        .args(["--force-offscreen-rendering"])
+        .arg(&script)
+        .arg(&xdmf)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "pvpython: {stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let json = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("JSON"))
+        .expect("pvpython printed no JSON");
+    let v: serde_json::Value = serde_json::from_str(json).unwrap();
+    let times: Vec<f64> = v["times"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let steps: Vec<f64> = t.steps.iter().map(|&s| s as f64).collect();
+    assert_eq!(times, steps, "ParaView's time steps are the sweeps");
+    let flags = t.defect_flags();
+    for (k, at) in v["at"].as_array().unwrap().iter().enumerate() {
+        let blocks = &at["blocks"];
+        for s in 0..t.r {
+            for (name, c) in [
+                (format!("slot{s}"), t.frame(k, s)),
+                (format!("final_slot{s}"), t.final_conf(s)),
+            ] {
+                let b = &blocks[&name];
+                assert!(b.is_object(), "time {k}: no block {name}");
+                let x: Vec<f64> = b["points"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
+                assert_eq!(x, c.x, "ParaView: points of {name} at time {k}");
+                let ty: Vec<u8> = b["type"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_u64().unwrap() as u8)
+                    .collect();
+                assert_eq!(ty, c.types, "ParaView: types of {name} at time {k}");
+                let d: Vec<i64> = b["defect"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_i64().unwrap())
+                    .collect();
+                assert_eq!(d, flags, "ParaView: defects of {name}");
+                assert_eq!(b["cells"], 260);
+            }
+        }
+    }
+    println!(
+        "ParaView read {} time steps of {} slots, bit for bit",
+        t.k(),
+        t.r
+    );
 }

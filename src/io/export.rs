@@ -1,13 +1,25 @@
 //! Viewer export (`vesica export`): one configuration of one temperature slot, or the
-//! slot's whole trajectory, as ASCII files that ParaView, MeshLab and Blender open.
+//! slot's whole trajectory, as ASCII files that ParaView, MeshLab, Blender and meshio
+//! open; or an XDMF description of the whole file (`super::xdmf`).
 //!
-//! - VTK: XML PolyData (`.vtp`, ASCII data arrays). A trajectory is one `.vtp` per
-//!   stored frame (`NAME_0000.vtp`, ...) plus `NAME.pvd`, a ParaView collection whose
-//!   `timestep` is each frame's sweep count, so ParaView opens it as one animation. XML
-//!   rather than legacy `.vtk` because ParaView's .pvd reader only reads the XML formats
-//!   (its reader table has vtp/vtu/vti/..., no legacy reader).
-//! - PLY: ASCII 1.0, `double` x y z, `uchar type`, `uchar defect`, `double distance`,
-//!   faces as `list uchar int vertex_indices`. A trajectory is `NAME_0000.ply`, ...
+//! - VTK, chosen by the output's extension:
+//!   - `.vtp` (the default): XML PolyData, ASCII data arrays. A trajectory is one `.vtp`
+//!     per stored frame (`NAME_0000.vtp`, ...) plus `NAME.pvd`, a ParaView collection
+//!     whose `timestep` is each frame's sweep count, so ParaView opens it as one
+//!     animation.
+//!   - `.vtu`: XML UnstructuredGrid (triangle cells, VTK type 5), the same arrays; a
+//!     trajectory is `NAME_0000.vtu`, ... plus `NAME.pvd`. meshio reads it (it reads no
+//!     .vtp).
+//!   - `.vtk`: legacy ASCII VTK 4.2, `DATASET UNSTRUCTURED_GRID`, the same point data
+//!     (meshio, ParaView, VisIt). A trajectory is `NAME_0000.vtk`, ... without a
+//!     collection (a .pvd names XML files only); the step is in each file's header line.
+//! - PLY: ASCII 1.0, `double` x y z, `uchar` red green blue (a colour per vertex: the
+//!   twelve defects red, type 0 blue-grey, other types yellow, as in the snapshots),
+//!   `uchar type`, `uchar defect`, `double distance`, faces as `list uchar int
+//!   vertex_indices`. A trajectory is `NAME_0000.ply`, ... Viewers that drop custom
+//!   properties (ParaView's PLY reader) still show the colours.
+//! - XDMF (`.xdmf`): every frame of every slot and the final states, pointing into the
+//!   HDF5 datasets (nothing copied); `--slot`, `--frame` and `--all-frames` do not apply.
 //!
 //! Per vertex: `type` (the vertex type index), `defect` (1 for the twelve five-fold
 //! vertices of /mesh/defects), `distance` (from the centroid of that configuration).
@@ -27,34 +39,56 @@ use hdf5::{Hyperslab, Selection, SliceOrIndex};
 
 use super::h5::read_attr_str;
 use super::writer::{FORMAT, FORMAT_VERSION};
-use crate::scene::InputError;
+use crate::error::InputError;
 
 /// The file format written by [`export`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
-    /// ASCII XML PolyData (.vtp; .pvd collection for a trajectory)
+    /// ASCII VTK: XML PolyData .vtp (default; .pvd collection for a trajectory), XML
+    /// UnstructuredGrid .vtu, or legacy .vtk, by the output's extension
     Vtk,
-    /// ASCII PLY (.ply)
+    /// ASCII PLY (.ply) with vertex colours
     Ply,
+    /// XDMF description of the whole run pointing into the HDF5 file (.xdmf; ParaView)
+    Xdmf,
 }
 
 impl std::str::FromStr for Format {
     type Err = String;
     fn from_str(s: &str) -> Result<Format, String> {
         match s.to_ascii_lowercase().as_str() {
-            "vtk" | "vtp" => Ok(Format::Vtk),
+            "vtk" | "vtp" | "vtu" => Ok(Format::Vtk),
             "ply" => Ok(Format::Ply),
-            _ => Err(format!("unknown export format {s:?}: expected vtk or ply")),
+            "xdmf" | "xmf" => Ok(Format::Xdmf),
+            _ => Err(format!(
+                "unknown export format {s:?}: expected vtk, ply or xdmf"
+            )),
         }
     }
 }
 
-impl Format {
+/// The file kind actually written: the format and, for VTK, the output's extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Vtp,
+    Vtu,
+    LegacyVtk,
+    Ply,
+}
+
+impl Kind {
     fn ext(self) -> &'static str {
         match self {
-            Format::Vtk => "vtp",
-            Format::Ply => "ply",
+            Kind::Vtp => "vtp",
+            Kind::Vtu => "vtu",
+            Kind::LegacyVtk => "vtk",
+            Kind::Ply => "ply",
         }
+    }
+
+    /// Trajectories of the XML kinds get a .pvd collection.
+    fn has_collection(self) -> bool {
+        matches!(self, Kind::Vtp | Kind::Vtu)
     }
 }
 
@@ -67,8 +101,12 @@ impl Format {
 /// - `all_frames`: every stored frame, as `STEM_0000.EXT`, ... beside `out` (at least
 ///   four digits, numbered by frame index), and for VTK the collection `STEM.pvd`.
 ///
-/// `out` may omit the extension (it is added); VTK accepts `.vtp` (and `.pvd` with
-/// `all_frames`), PLY `.ply`. Existing outputs are refused unless `force`.
+/// `out` may omit the extension (it is added); VTK accepts `.vtp`, `.vtu`, `.vtk` (and
+/// `.pvd` with `all_frames`, for .vtp frames), PLY `.ply`, XDMF `.xdmf` (or `.xmf`).
+/// Existing outputs are refused unless `force`.
+///
+/// XDMF describes every frame of every slot and the final state (see `super::xdmf`):
+/// `slot` is not used and `frame` / `all_frames` are refused.
 pub fn export(
     h5: &Path,
     format: Format,
@@ -83,6 +121,9 @@ pub fn export(
             h5,
             "choose one of a single frame and all frames (--frame and --all-frames exclude each other)",
         ));
+    }
+    if format == Format::Xdmf {
+        return export_xdmf(h5, out, frame, all_frames, force);
     }
     let mut src = Source::open(h5)?;
     let name = h5
@@ -102,20 +143,20 @@ pub fn export(
                 )
             }
         };
-        let target = single_target(out, format)?;
+        let (target, kind) = single_target(out, format)?;
         check_targets(std::slice::from_ref(&target), force)?;
         let origin = origin_text(&name, slot, &what, config.step);
-        let staged = stage(&target, |w| write_config(w, format, &src, &config, &origin))?;
+        let staged = stage(&target, |w| write_config(w, kind, &src, &config, &origin))?;
         return commit(vec![staged]);
     }
 
     let frames = src.frames(slot)?;
-    let (stem, collection) = series_stem(out, format)?;
+    let (stem, kind, collection) = series_stem(out, format)?;
     let width = 4.max(frames.count.saturating_sub(1).to_string().len());
     let files: Vec<PathBuf> = (0..frames.count)
         .map(|k| {
             let mut s: OsString = stem.clone().into_os_string();
-            s.push(format!("_{k:0width$}.{}", format.ext()));
+            s.push(format!("_{k:0width$}.{}", kind.ext()));
             PathBuf::from(s)
         })
         .collect();
@@ -129,7 +170,7 @@ pub fn export(
         let what = format!("frame {k} of {}", frames.count);
         let origin = origin_text(&name, slot, &what, config.step);
         staged.push(stage(file, |w| {
-            write_config(w, format, &src, &config, &origin)
+            write_config(w, kind, &src, &config, &origin)
         })?);
     }
     if let Some(pvd) = &collection {
@@ -140,6 +181,30 @@ pub fn export(
 
 fn bad(file: &Path, msg: impl std::fmt::Display) -> InputError {
     InputError(format!("{}: {msg}", file.display()))
+}
+
+fn export_xdmf(
+    h5: &Path,
+    out: &Path,
+    frame: Option<i64>,
+    all_frames: bool,
+    force: bool,
+) -> Result<Vec<PathBuf>, InputError> {
+    if frame.is_some() || all_frames {
+        return Err(bad(
+            h5,
+            "an XDMF description names every frame of every slot: drop --frame / --all-frames",
+        ));
+    }
+    check_name(out)?;
+    let target = match ext_of(out).as_deref() {
+        None => with_ext(out, "xdmf"),
+        Some("xdmf" | "xmf") => out.to_path_buf(),
+        Some(_) => return Err(bad(out, "XDMF export: name the output NAME.xdmf")),
+    };
+    check_targets(std::slice::from_ref(&target), force)?;
+    super::xdmf::write_xdmf(h5, &target)?;
+    Ok(vec![target])
 }
 
 // ---------------------------------------------------------------------------------
@@ -423,44 +488,55 @@ fn with_ext(out: &Path, ext: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
-fn single_target(out: &Path, format: Format) -> Result<PathBuf, InputError> {
+fn single_target(out: &Path, format: Format) -> Result<(PathBuf, Kind), InputError> {
     check_name(out)?;
-    match ext_of(out) {
-        None => Ok(with_ext(out, format.ext())),
-        Some(e) if e == format.ext() => Ok(out.to_path_buf()),
-        Some(_) => Err(bad(
+    let e = ext_of(out);
+    match (format, e.as_deref()) {
+        (Format::Vtk, None) => Ok((with_ext(out, "vtp"), Kind::Vtp)),
+        (Format::Vtk, Some("vtp")) => Ok((out.to_path_buf(), Kind::Vtp)),
+        (Format::Vtk, Some("vtu")) => Ok((out.to_path_buf(), Kind::Vtu)),
+        (Format::Vtk, Some("vtk")) => Ok((out.to_path_buf(), Kind::LegacyVtk)),
+        (Format::Ply, None) => Ok((with_ext(out, "ply"), Kind::Ply)),
+        (Format::Ply, Some("ply")) => Ok((out.to_path_buf(), Kind::Ply)),
+        (Format::Vtk, Some(_)) => Err(bad(
             out,
-            match format {
-                Format::Vtk => "VTK export writes XML PolyData: name the output NAME.vtp",
-                Format::Ply => "PLY export: name the output NAME.ply",
-            },
+            "VTK export: name the output NAME.vtp (XML PolyData), NAME.vtu (XML \
+             UnstructuredGrid) or NAME.vtk (legacy)",
         )),
+        (Format::Ply, Some(_)) => Err(bad(out, "PLY export: name the output NAME.ply")),
+        (Format::Xdmf, _) => unreachable!("XDMF is written by export_xdmf"),
     }
 }
 
-/// The stem of a series' frame files and, for VTK, the collection file.
-fn series_stem(out: &Path, format: Format) -> Result<(PathBuf, Option<PathBuf>), InputError> {
+/// The stem of a series' frame files, their kind and, for the XML kinds, the collection.
+fn series_stem(out: &Path, format: Format) -> Result<(PathBuf, Kind, Option<PathBuf>), InputError> {
     check_name(out)?;
-    let stem = match ext_of(out).as_deref() {
-        None => out.to_path_buf(),
-        Some(e) if e == format.ext() || (format == Format::Vtk && e == "pvd") => {
-            out.with_extension("")
+    let e = ext_of(out);
+    let (stem, kind) = match (format, e.as_deref()) {
+        (Format::Vtk, None) => (out.to_path_buf(), Kind::Vtp),
+        (Format::Vtk, Some("vtp" | "pvd")) => (out.with_extension(""), Kind::Vtp),
+        (Format::Vtk, Some("vtu")) => (out.with_extension(""), Kind::Vtu),
+        (Format::Vtk, Some("vtk")) => (out.with_extension(""), Kind::LegacyVtk),
+        (Format::Ply, None) => (out.to_path_buf(), Kind::Ply),
+        (Format::Ply, Some("ply")) => (out.with_extension(""), Kind::Ply),
+        (Format::Vtk, Some(_)) => {
+            return Err(bad(
+                out,
+                "VTK export of all frames writes NAME.pvd and NAME_0000.vtp, ... (name the \
+                 output NAME.pvd), NAME.pvd and NAME_0000.vtu, ... (NAME.vtu) or \
+                 NAME_0000.vtk, ... (NAME.vtk)",
+            ))
         }
-        Some(_) => return Err(bad(
-            out,
-            match format {
-                Format::Vtk => {
-                    "VTK export of all frames writes NAME.pvd and NAME_0000.vtp, ...: \
-                         name the output NAME.pvd"
-                }
-                Format::Ply => {
-                    "PLY export of all frames writes NAME_0000.ply, ...: name the output NAME.ply"
-                }
-            },
-        )),
+        (Format::Ply, Some(_)) => {
+            return Err(bad(
+                out,
+                "PLY export of all frames writes NAME_0000.ply, ...: name the output NAME.ply",
+            ))
+        }
+        (Format::Xdmf, _) => unreachable!("XDMF is written by export_xdmf"),
     };
-    let collection = (format == Format::Vtk).then(|| with_ext(&stem, "pvd"));
-    Ok((stem, collection))
+    let collection = kind.has_collection().then(|| with_ext(&stem, "pvd"));
+    Ok((stem, kind, collection))
 }
 
 /// Refuses directories, and existing files unless `force`, before anything is written.
@@ -484,7 +560,7 @@ fn check_targets(targets: &[PathBuf], force: bool) -> Result<(), InputError> {
 // ---------------------------------------------------------------------------------
 // Writing: temporary files renamed into place
 
-struct Staged {
+pub(super) struct Staged {
     tmp: PathBuf,
     dest: PathBuf,
     done: bool,
@@ -501,7 +577,7 @@ impl Drop for Staged {
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// Writes `dest`'s content to a new temporary file beside it (synced to disk).
-fn stage(
+pub(super) fn stage(
     dest: &Path,
     body: impl FnOnce(&mut dyn Write) -> io::Result<()>,
 ) -> Result<Staged, InputError> {
@@ -533,7 +609,7 @@ fn stage(
 }
 
 /// Renames every staged file into place, in order.
-fn commit(mut staged: Vec<Staged>) -> Result<Vec<PathBuf>, InputError> {
+pub(super) fn commit(mut staged: Vec<Staged>) -> Result<Vec<PathBuf>, InputError> {
     let mut written = Vec::with_capacity(staged.len());
     for s in staged.iter_mut() {
         fs::rename(&s.tmp, &s.dest).map_err(|e| bad(&s.dest, format!("cannot write: {e}")))?;
@@ -590,15 +666,17 @@ fn distances(x: &[f64]) -> Vec<f64> {
 
 fn write_config(
     w: &mut dyn Write,
-    format: Format,
+    kind: Kind,
     src: &Source,
     c: &Config,
     origin: &str,
 ) -> io::Result<()> {
     let d = distances(&c.positions);
-    match format {
-        Format::Vtk => write_vtp(w, src, c, &d, origin),
-        Format::Ply => write_ply(w, src, c, &d, origin),
+    match kind {
+        Kind::Vtp => write_vtk_xml(w, src, c, &d, origin, false),
+        Kind::Vtu => write_vtk_xml(w, src, c, &d, origin, true),
+        Kind::LegacyVtk => write_legacy_vtk(w, src, c, &d, origin),
+        Kind::Ply => write_ply(w, src, c, &d, origin),
     }
 }
 
@@ -625,22 +703,30 @@ fn write_rows<T>(
     Ok(())
 }
 
-fn write_vtp(
+/// XML PolyData (`.vtp`) or, with `unstructured`, XML UnstructuredGrid (`.vtu`): the
+/// same points and point data; triangles as Polys or as cells of VTK type 5.
+fn write_vtk_xml(
     w: &mut dyn Write,
     src: &Source,
     c: &Config,
     d: &[f64],
     origin: &str,
+    unstructured: bool,
 ) -> io::Result<()> {
     let (n, f) = (c.types.len(), src.n_triangles());
     let ind = "          ";
+    let kind = if unstructured {
+        "UnstructuredGrid"
+    } else {
+        "PolyData"
+    };
     writeln!(w, "<?xml version=\"1.0\"?>")?;
     writeln!(w, "<!-- {origin} -->")?;
     writeln!(
         w,
-        "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
+        "<VTKFile type=\"{kind}\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
     )?;
-    writeln!(w, "  <PolyData>")?;
+    writeln!(w, "  <{kind}>")?;
     if let Some(step) = c.step {
         // Read by VTK >= 8.2 as the dataset's time (a plain file series then animates by step).
         writeln!(w, "    <FieldData>")?;
@@ -650,10 +736,17 @@ fn write_vtp(
         )?;
         writeln!(w, "    </FieldData>")?;
     }
-    writeln!(
-        w,
-        "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{f}\">"
-    )?;
+    if unstructured {
+        writeln!(
+            w,
+            "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{f}\">"
+        )?;
+    } else {
+        writeln!(
+            w,
+            "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{f}\">"
+        )?;
+    }
     writeln!(w, "      <PointData Scalars=\"type\">")?;
     writeln!(
         w,
@@ -684,7 +777,8 @@ fn write_vtp(
     }
     writeln!(w, "        </DataArray>")?;
     writeln!(w, "      </Points>")?;
-    writeln!(w, "      <Polys>")?;
+    let cells = if unstructured { "Cells" } else { "Polys" };
+    writeln!(w, "      <{cells}>")?;
     writeln!(
         w,
         "        <DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">"
@@ -700,11 +794,81 @@ fn write_vtp(
     let offsets: Vec<usize> = (1..=f).map(|i| 3 * i).collect();
     write_rows(w, ind, &offsets, PER_LINE, |w, o| write!(w, "{o}"))?;
     writeln!(w, "        </DataArray>")?;
-    writeln!(w, "      </Polys>")?;
+    if unstructured {
+        writeln!(
+            w,
+            "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">"
+        )?;
+        write_rows(w, ind, &vec![VTK_TRIANGLE; f], 3 * PER_LINE, |w, t| {
+            write!(w, "{t}")
+        })?;
+        writeln!(w, "        </DataArray>")?;
+    }
+    writeln!(w, "      </{cells}>")?;
     writeln!(w, "    </Piece>")?;
-    writeln!(w, "  </PolyData>")?;
+    writeln!(w, "  </{kind}>")?;
     writeln!(w, "</VTKFile>")?;
     Ok(())
+}
+
+/// VTK's cell type number of a triangle.
+const VTK_TRIANGLE: u8 = 5;
+
+/// Legacy ASCII VTK 4.2, `DATASET UNSTRUCTURED_GRID`: triangles as cells of type 5,
+/// point data `type`, `defect` (int) and `distance` (double). The origin (with the
+/// step) is the header line, cut to the 255 characters the format allows.
+fn write_legacy_vtk(
+    w: &mut dyn Write,
+    src: &Source,
+    c: &Config,
+    d: &[f64],
+    origin: &str,
+) -> io::Result<()> {
+    let (n, f) = (c.types.len(), src.n_triangles());
+    let header: String = origin.chars().take(255).collect();
+    writeln!(w, "# vtk DataFile Version 4.2")?;
+    writeln!(w, "{header}")?;
+    writeln!(w, "ASCII")?;
+    writeln!(w, "DATASET UNSTRUCTURED_GRID")?;
+    writeln!(w, "POINTS {n} double")?;
+    for v in c.positions.chunks_exact(3) {
+        writeln!(w, "{:e} {:e} {:e}", v[0], v[1], v[2])?;
+    }
+    writeln!(w, "CELLS {f} {}", 4 * f)?;
+    for t in src.triangles.chunks_exact(3) {
+        writeln!(w, "3 {} {} {}", t[0], t[1], t[2])?;
+    }
+    writeln!(w, "CELL_TYPES {f}")?;
+    write_rows(w, "", &vec![VTK_TRIANGLE; f], 3 * PER_LINE, |w, t| {
+        write!(w, "{t}")
+    })?;
+    writeln!(w, "POINT_DATA {n}")?;
+    writeln!(w, "SCALARS type int 1")?;
+    writeln!(w, "LOOKUP_TABLE default")?;
+    write_rows(w, "", &c.types, 3 * PER_LINE, |w, t| write!(w, "{t}"))?;
+    writeln!(w, "SCALARS defect int 1")?;
+    writeln!(w, "LOOKUP_TABLE default")?;
+    write_rows(w, "", &src.defect, 3 * PER_LINE, |w, t| write!(w, "{t}"))?;
+    writeln!(w, "SCALARS distance double 1")?;
+    writeln!(w, "LOOKUP_TABLE default")?;
+    write_rows(w, "", d, 4, |w, x| write!(w, "{x:e}"))?;
+    Ok(())
+}
+
+/// PLY vertex colours: the twelve defects red, type 0 blue-grey, any other type yellow
+/// (the colours of scripts/snapshot.py).
+pub const PLY_DEFECT_RGB: [u8; 3] = [220, 30, 30];
+pub const PLY_HARD_RGB: [u8; 3] = [153, 168, 194];
+pub const PLY_SOFT_RGB: [u8; 3] = [250, 209, 46];
+
+fn ply_rgb(t: u8, defect: u8) -> [u8; 3] {
+    if defect != 0 {
+        PLY_DEFECT_RGB
+    } else if t == 0 {
+        PLY_HARD_RGB
+    } else {
+        PLY_SOFT_RGB
+    }
 }
 
 fn write_ply(
@@ -722,9 +886,16 @@ fn write_ply(
         w,
         "comment type: vertex type index; defect: 1 on the five-fold vertices; distance: from the centroid"
     )?;
+    writeln!(
+        w,
+        "comment red green blue: defects red, type 0 blue-grey, other types yellow"
+    )?;
     writeln!(w, "element vertex {n}")?;
     for p in ["x", "y", "z"] {
         writeln!(w, "property double {p}")?;
+    }
+    for p in ["red", "green", "blue"] {
+        writeln!(w, "property uchar {p}")?;
     }
     writeln!(w, "property uchar type")?;
     writeln!(w, "property uchar defect")?;
@@ -733,9 +904,10 @@ fn write_ply(
     writeln!(w, "property list uchar int vertex_indices")?;
     writeln!(w, "end_header")?;
     for (i, v) in c.positions.chunks_exact(3).enumerate() {
+        let [r, g, b] = ply_rgb(c.types[i], src.defect[i]);
         writeln!(
             w,
-            "{:e} {:e} {:e} {} {} {:e}",
+            "{:e} {:e} {:e} {r} {g} {b} {} {} {:e}",
             v[0], v[1], v[2], c.types[i], src.defect[i], d[i]
         )?;
     }

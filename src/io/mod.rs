@@ -5,3 +5,4 @@ pub mod export;
 pub mod h5;
 pub mod reader;
 pub mod writer;
+pub mod xdmf;
