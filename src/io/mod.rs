@@ -3,6 +3,7 @@
 pub mod checkpoint;
 pub mod export;
 pub mod h5;
+pub mod h5md;
 pub mod reader;
 pub mod writer;
 pub mod xdmf;
