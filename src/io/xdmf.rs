@@ -163,11 +163,8 @@ fn hyperslab(
     out: &mut String,
     indent: &str,
     h5: &str,
-    path: &str,
-    src: &[usize],
-    lead: &[usize],
-    number: &str,
-    precision: u8,
+    (path, src, lead): (&str, &[usize], &[usize]),
+    (number, precision): (&str, u8),
 ) {
     let rank = src.len();
     let start: Vec<usize> = (0..rank)
@@ -197,7 +194,6 @@ fn hyperslab(
 }
 
 /// One triangle grid: topology, points and node attributes.
-#[allow(clippy::too_many_arguments)]
 fn grid(
     out: &mut String,
     l: &Layout,
@@ -224,31 +220,13 @@ fn grid(
     );
     let _ = writeln!(out, "{i}</Topology>");
     let _ = writeln!(out, "{i}<Geometry GeometryType=\"XYZ\">");
-    hyperslab(
-        out,
-        &format!("{i}  "),
-        h5,
-        positions.0,
-        positions.1,
-        positions.2,
-        "Float",
-        8,
-    );
+    hyperslab(out, &format!("{i}  "), h5, positions, ("Float", 8));
     let _ = writeln!(out, "{i}</Geometry>");
     let _ = writeln!(
         out,
         "{i}<Attribute Name=\"type\" AttributeType=\"Scalar\" Center=\"Node\">"
     );
-    hyperslab(
-        out,
-        &format!("{i}  "),
-        h5,
-        types.0,
-        types.1,
-        types.2,
-        "UChar",
-        1,
-    );
+    hyperslab(out, &format!("{i}  "), h5, types, ("UChar", 1));
     let _ = writeln!(out, "{i}</Attribute>");
     if l.defect_flag {
         let _ = writeln!(
