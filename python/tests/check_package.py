@@ -215,8 +215,24 @@ def check_pictures(run, work, tempering):
         check(isinstance(vesica.NoViewer("x"), ImportError), "NoViewer is an ImportError")
 
 
+def check_shim(path):
+    """scripts/vesica_h5.py, kept for old scripts, re-exports the package's helpers."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    sys.path.insert(0, os.path.join(here, os.pardir, os.pardir, "scripts"))
+    import vesica_h5 as vh
+
+    with vh.open_run(path) as f:
+        cfg = vh.read_config(f, 1, -1)
+        s = vh.samples(f)
+        same(cfg.positions, f["frames/positions"][-1, 1], "vesica_h5.read_config")
+        same(s["energy/total"], f["samples/energy/total"][()], "vesica_h5.samples")
+        check(vh.terms(f) == vesica.open(path).terms, "vesica_h5.terms")
+    check(vh.VesicaError is vesica.VesicaError, "one error class")
+
+
 def main():
     tempering_h5, anneal_h5, work = sys.argv[1:4]
+    check_shim(tempering_h5)
     run = check_run(tempering_h5, tempering=True)
     check_pictures(run, work, tempering=True)
     run = check_run(anneal_h5, tempering=False)
