@@ -7,6 +7,8 @@ pub mod checkpoint;
 pub mod export;
 pub mod fault;
 pub mod h5;
+pub mod h5md;
 pub mod lock;
 pub mod reader;
 pub mod writer;
+pub mod xdmf;
