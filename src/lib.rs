@@ -1,9 +1,11 @@
 //! vesica: low-energy shapes of elastic crystalline vesicles.
 //!
-//! Where things live: `mesh` (the immutable triangulation), `model` (one file per energy
-//! term), `state` (positions, types, cached normals), `mc` (moves and Metropolis),
-//! `sampler` (annealing and tempering over a ladder of chains), `io` (the HDF5 file),
-//! `scene` (the TOML schema and its validation), `run` (scene to file).
+//! Where things live (docs/architecture.md): `mesh` (the immutable triangulation),
+//! `model` (one file per energy term), `state` (positions, types, cached normals), `mc`
+//! (moves, Metropolis, HMC), `sampler` (tempering, population annealing, schedules),
+//! `scene` (the TOML schema and its validation), `analysis` (shape measures), `io` (the
+//! HDF5 file, checkpoints, exports), `setup` (scene to a run's parts), `driver` (a run as
+//! stages), `sweep`, `commands` (one per CLI command).
 pub mod analysis;
 pub mod commands;
 pub mod driver;
@@ -13,7 +15,6 @@ pub mod mc;
 pub mod mesh;
 pub mod minimize;
 pub mod model;
-pub mod run;
 pub mod sampler;
 pub mod scene;
 pub mod setup;

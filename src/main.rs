@@ -60,7 +60,9 @@ enum Command {
     Export {
         /// A vesica output file.
         file: PathBuf,
-        /// vtk (XML PolyData .vtp; a trajectory adds a .pvd ParaView opens as one animation) or ply.
+        /// vtk (.vtp XML PolyData, the default; .vtu XML UnstructuredGrid; .vtk legacy; a
+        /// trajectory of .vtp/.vtu adds a .pvd), ply (with vertex colours) or xdmf (describes
+        /// the whole run, pointing into the HDF5 file).
         #[arg(long, value_enum)]
         format: vesica::io::export::Format,
         /// Output file (its extension may be left out).
@@ -108,12 +110,17 @@ enum Command {
         /// Points run at the same time (default: the number of cores).
         #[arg(long)]
         jobs: Option<usize>,
-        /// Re-run points whose complete output came from a different scene.
+        /// Also re-run the points whose complete output was made by another scene (the sweep
+        /// file or its base scene changed); complete points of the same scene are still
+        /// skipped and interrupted ones resumed.
         #[arg(long)]
         force: bool,
         /// Only print the number of points (to size a job array).
         #[arg(long)]
         count: bool,
+        /// No progress lines on stderr.
+        #[arg(short, long)]
+        quiet: bool,
     },
     /// Describe the (p,q) icosadeltahedral triangulation.
     Mesh { p: u32, q: u32 },
@@ -208,7 +215,8 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             jobs,
             force,
             count,
-        } => commands::sweep(&file, &output, task_index, jobs, force, count),
+            quiet,
+        } => commands::sweep(&file, &output, task_index, jobs, force, count, quiet),
         Command::Energy { file } => commands::check_energy(&file),
         Command::Mesh { p, q } => commands::describe_mesh(p, q),
     }

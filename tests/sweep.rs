@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
+use vesica::error::RunError;
 use vesica::io::h5::read_attr_str;
-use vesica::run::RunError;
 use vesica::sweep::{self, run_sweep, Action};
 
 const BASE: &str = r#"

@@ -3,14 +3,16 @@
 use std::process::ExitCode;
 
 use crate::error::{InputError, RunError};
-use crate::mesh::Mesh;
+use crate::mesh::{Mesh, MAX_P_PLUS_Q};
 
 pub fn describe_mesh(p: u32, q: u32) -> Result<ExitCode, RunError> {
     if p == 0 && q == 0 {
         return Err(InputError("vesica mesh: p and q must not both be 0".into()).into());
     }
-    if p as u64 + q as u64 > 200 {
-        return Err(InputError("vesica mesh: p + q must be at most 200".into()).into());
+    if p as u64 + q as u64 > MAX_P_PLUS_Q as u64 {
+        return Err(
+            InputError(format!("vesica mesh: p + q must be at most {MAX_P_PLUS_Q}")).into(),
+        );
     }
     let m = Mesh::icosadeltahedron(p, q);
     let l: Vec<f64> = m

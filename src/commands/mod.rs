@@ -46,6 +46,7 @@ pub fn analyze(file: &Path, slot: usize, json: bool, write: bool) -> Result<Exit
 }
 
 /// `vesica sweep`: every point of a sweep file (or one, or only their count).
+#[allow(clippy::too_many_arguments)]
 pub fn sweep(
     file: &Path,
     output: &Path,
@@ -53,6 +54,7 @@ pub fn sweep(
     jobs: Option<usize>,
     force: bool,
     count: bool,
+    quiet: bool,
 ) -> Result<ExitCode, RunError> {
     if count {
         println!("{}", crate::sweep::point_count(file)?);
@@ -60,7 +62,17 @@ pub fn sweep(
     }
     catch_signals();
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let report = crate::sweep::run_sweep(file, output, task_index, jobs, force)?;
+    let opts = crate::sweep::SweepOptions {
+        task_index,
+        jobs,
+        force,
+        progress: if quiet {
+            crate::driver::Progress::Quiet
+        } else {
+            crate::driver::Progress::Auto
+        },
+    };
+    let report = crate::sweep::run_sweep_with(file, output, &opts)?;
     println!("{report}");
     Ok(ExitCode::SUCCESS)
 }

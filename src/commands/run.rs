@@ -1,7 +1,7 @@
 //! `vesica run` and `vesica resume`: the thread pool, the signal handler, the run, and
 //! the summary printed at its end.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use crate::driver::{self, default_output, Progress, RunOptions, RunSummary};
@@ -39,7 +39,32 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         force: a.force,
         progress: progress(a.quiet),
     };
-    let s = driver::run(&loaded, &opts)?;
+    let result = driver::run(&loaded, &opts);
+    finish(&opts.output, result)
+}
+
+/// The views beside a run's file: an H5MD view inside it once complete, and an XDMF
+/// description for ParaView beside it once complete or interrupted. Neither is part of
+/// the run's result: a failure to write them is a warning.
+fn finish(output: &Path, result: Result<RunSummary, RunError>) -> Result<ExitCode, RunError> {
+    let complete = result.is_ok();
+    if complete || matches!(result, Err(RunError::Interrupted { .. })) {
+        if complete {
+            let view =
+                hdf5::File::open_rw(output).and_then(|f| crate::io::h5md::add_h5md_view(&f, None));
+            if let Err(e) = view {
+                eprintln!("vesica: warning: {}: no H5MD view: {e}", output.display());
+            }
+        }
+        let xdmf = crate::io::xdmf::xdmf_path(output);
+        if let Err(e) = crate::io::xdmf::write_xdmf(output, &xdmf) {
+            eprintln!(
+                "vesica: warning: {}: no XDMF description: {e}",
+                xdmf.display()
+            );
+        }
+    }
+    let s = result?;
     print_summary(&s);
     Ok(ExitCode::SUCCESS)
 }
@@ -47,9 +72,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
 pub fn resume(output: PathBuf, threads: Option<usize>, quiet: bool) -> Result<ExitCode, RunError> {
     set_threads(threads)?;
     catch_signals();
-    let s = driver::resume(&output, progress(quiet))?;
-    print_summary(&s);
-    Ok(ExitCode::SUCCESS)
+    let result = driver::resume(&output, progress(quiet));
+    finish(&output, result)
 }
 
 pub fn set_threads(threads: Option<usize>) -> Result<(), RunError> {
@@ -150,6 +174,12 @@ pub fn print_summary(s: &RunSummary) {
                 }
             );
         }
+    }
+    if let Some(b) = s.best_total {
+        println!(
+            "  lowest energy of the run (best seen or final, quenched when asked): E/N = {:.8}",
+            b / nv
+        );
     }
     println!(
         "  largest relative energy drift between samples: {:.1e}",

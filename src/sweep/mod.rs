@@ -48,7 +48,7 @@
 //! skipped; a complete point made by another scene is an input error (the sweep file
 //! changed: use `--force` to re-run such points, or another directory); an incomplete
 //! point whose checkpoint is there and whose stored scene is the point's is resumed
-//! (`crate::run::resume`: the result is bitwise that of an uninterrupted run); any other
+//! (`crate::driver::resume`: the result is bitwise that of an uninterrupted run); any other
 //! incomplete or unreadable output is removed with its checkpoint and run afresh.
 
 mod disk;

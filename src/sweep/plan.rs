@@ -200,7 +200,7 @@ impl Sweep {
                 .clone()
         };
         let types = crate::setup::resolve_types(&loaded.scene, &mesh, base).map_err(at_point)?;
-        crate::run::load_initial(&loaded, &mesh, &types).map_err(at_point)?;
+        crate::setup::load_initial(&loaded, &mesh, &types).map_err(at_point)?;
         Ok(Point {
             index: i,
             values,

@@ -9,7 +9,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::run::Progress;
+use crate::driver::Progress;
 
 /// `2026-12-15T03:10:07Z`: a time as UTC, to the second (ISO 8601).
 pub fn utc_timestamp(t: SystemTime) -> String {

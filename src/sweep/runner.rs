@@ -12,8 +12,8 @@ use super::plan::{open, Sweep};
 use super::progress::{duration_text, SweepProgress};
 use super::summary::{read_row, write_summary};
 use super::{Action, Point, PointReport, SweepReport};
+use crate::driver::{Progress, RunOptions};
 use crate::error::{InputError, RunError};
-use crate::run::{Progress, RunOptions};
 
 /// How to run a sweep (the command line's options).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,7 +51,7 @@ pub fn run_sweep(
 
 /// Runs a sweep: every point (or, with `task_index = Some(i)`, only point i, for a SLURM
 /// job array) into `dir/point_<i>.h5`, `jobs` points at a time, each through
-/// `crate::run::run` (quiet).
+/// `crate::driver::run` (quiet).
 ///
 /// Before anything runs or is created, the sweep's scenes are validated (an error names
 /// the sweep file, the point and the key: `RunError::Input`, exit code 2): every point
@@ -63,7 +63,7 @@ pub fn run_sweep(
 /// its checkpoint when it has one and its scene is the point's, otherwise removed (with
 /// its checkpoint) and run afresh. `force` changes nothing else: complete points of the
 /// same scene are still skipped and interrupted ones resumed. A resume refused by
-/// `crate::run::resume` (a damaged checkpoint) falls back to a fresh run. An output that
+/// `crate::driver::resume` (a damaged checkpoint) falls back to a fresh run. An output that
 /// another process has open for writing (HDF5's file lock: a task still running) is an
 /// input error, even with `force`: it is never removed under a running writer.
 ///
@@ -291,7 +291,7 @@ fn run_queue(
 
 fn run_point(p: &Point, output: &Path, plan: Plan) -> Result<Action, RunError> {
     if plan == Plan::Resume {
-        match crate::run::resume(output, Progress::Quiet) {
+        match crate::driver::resume(output, Progress::Quiet) {
             Ok(_) => return Ok(Action::Resumed),
             // A checkpoint that cannot be continued: start the point again.
             Err(RunError::Input(_)) => {}
@@ -304,5 +304,5 @@ fn run_point(p: &Point, output: &Path, plan: Plan) -> Result<Action, RunError> {
         force: false,
         progress: Progress::Quiet,
     };
-    crate::run::run(&p.scene, &opts).map(|_| Action::Ran)
+    crate::driver::run(&p.scene, &opts).map(|_| Action::Ran)
 }

@@ -1,0 +1,165 @@
+//! The ground-state benchmark script (scripts/ground_states.py) in its `--quick` form,
+//! on the binary built here: every method gets a row per budget with finite numbers,
+//! every run costs its budget in sweep-equivalents, and a rerun finds every run cached.
+//! It asserts nothing about which method wins. Skipped, with a message, when python3 or
+//! its h5py / numpy / matplotlib are missing.
+
+use std::path::Path;
+use std::process::Command;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// The quick subset: one scene (`critical`), these budgets, these methods.
+const BUDGETS: [u32; 2] = [500, 2000];
+const METHODS: [&str; 10] = [
+    "anneal",
+    "anneal+hmc",
+    "best4",
+    "best4+hmc",
+    "temper4",
+    "temper4+hmc",
+    "pop8",
+    "pop8+hmc",
+    "plad4",
+    "plad4+hmc",
+];
+
+fn have_python() -> bool {
+    match Command::new("python3")
+        .args(["-c", "import h5py, numpy, matplotlib"])
+        .output()
+    {
+        Ok(o) if o.status.success() => true,
+        _ => {
+            eprintln!(
+                "SKIPPED: python3 with h5py, numpy and matplotlib is needed (scripts/setup.sh)"
+            );
+            false
+        }
+    }
+}
+
+fn quick(work: &Path) -> String {
+    let o = Command::new("python3")
+        .arg(Path::new(ROOT).join("scripts/ground_states.py"))
+        .args([
+            "--quick",
+            "--vesica",
+            env!("CARGO_BIN_EXE_vesica"),
+            "--work",
+        ])
+        .arg(work)
+        .arg("--out")
+        .arg(work.join("gs"))
+        .arg("--table")
+        .arg(work.join("table.md"))
+        .arg("--figures")
+        .arg(work)
+        .env("MPLBACKEND", "Agg")
+        .output()
+        .expect("python3");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        o.status.success(),
+        "ground_states.py --quick failed:\n{text}"
+    );
+    text
+}
+
+fn finite(s: &str, what: &str) -> f64 {
+    let x: f64 = s
+        .trim()
+        .parse()
+        .unwrap_or_else(|_| panic!("{what}: {s:?} is not a number"));
+    assert!(x.is_finite(), "{what}: {x} is not finite");
+    x
+}
+
+#[test]
+fn quick_benchmark_tabulates_every_method_at_equal_cost() {
+    if !have_python() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let work = dir.path();
+    quick(work);
+
+    // the table: one row per method and budget, finite CPU, median excess and p
+    let table = std::fs::read_to_string(work.join("table.md")).unwrap();
+    for m in METHODS {
+        for b in BUDGETS {
+            let row = table
+                .lines()
+                .find(|l| {
+                    let c: Vec<&str> = l.split('|').map(str::trim).collect();
+                    c.len() > 9 && c[1] == m && c[2] == b.to_string()
+                })
+                .unwrap_or_else(|| panic!("no row for {m} at budget {b} in\n{table}"));
+            let c: Vec<&str> = row.split('|').map(str::trim).collect();
+            assert_eq!(c[3], "2", "{m} {b}: seeds");
+            assert!(finite(c[4], "CPU s") > 0.0, "{row}");
+            assert!(finite(c[5], "median excess") >= 0.0, "{row}");
+            let p = finite(c[7], "p");
+            assert!((0.0..=1.0).contains(&p), "{row}");
+            if m != "anneal" {
+                assert!(!c[9].is_empty(), "{m} {b}: no speed-up column: {row}");
+            }
+        }
+    }
+
+    // the raw rows: every scored run finite, every benchmark run at its budget in
+    // sweep-equivalents (replicas x sweeps + trajectories x steps x step cost)
+    let csv = std::fs::read_to_string(work.join("gs.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let (kind, method, budget, e, eq, cpu, ex) = (
+        col("kind"),
+        col("method"),
+        col("budget"),
+        col("e_per_n"),
+        col("sweep_eq"),
+        col("cpu_s"),
+        col("excess_per_n"),
+    );
+    let mut runs = 0;
+    let mut zero_excess = 0;
+    for l in lines {
+        let c: Vec<&str> = l.split(',').collect();
+        let en = finite(c[e], "E/N");
+        assert!(en > 0.0, "{l}");
+        let x = finite(c[ex], "excess");
+        assert!(x >= 0.0, "excess below the best: {l}");
+        if x == 0.0 {
+            zero_excess += 1;
+        }
+        assert!(finite(c[cpu], "cpu") > 0.0, "{l}");
+        if c[kind] == "run" {
+            runs += 1;
+            let b = finite(c[budget], "budget");
+            let q = finite(c[eq], "sweep_eq");
+            assert!(
+                (q / b - 1.0).abs() < 0.05,
+                "{} at budget {b} cost {q} sweep-equivalents",
+                c[method]
+            );
+        }
+    }
+    assert_eq!(runs, METHODS.len() * BUDGETS.len() * 2, "benchmark runs");
+    assert!(zero_excess >= 1, "E_best is the lowest energy of some run");
+
+    for name in ["ground_states_critical.png"] {
+        let bytes = std::fs::read(work.join(name)).unwrap();
+        assert!(bytes.len() > 10_000 && bytes[..4] == *b"\x89PNG", "{name}");
+    }
+
+    // a rerun finds every run in the results file and runs nothing again
+    let before = std::fs::read_to_string(work.join("results.jsonl")).unwrap();
+    quick(work);
+    let after = std::fs::read_to_string(work.join("results.jsonl")).unwrap();
+    assert_eq!(before, after, "a rerun repeated finished runs");
+}
