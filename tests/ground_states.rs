@@ -152,10 +152,8 @@ fn quick_benchmark_tabulates_every_method_at_equal_cost() {
     assert_eq!(runs, METHODS.len() * BUDGETS.len() * 2, "benchmark runs");
     assert!(zero_excess >= 1, "E_best is the lowest energy of some run");
 
-    for name in ["ground_states_critical.png"] {
-        let bytes = std::fs::read(work.join(name)).unwrap();
-        assert!(bytes.len() > 10_000 && bytes[..4] == *b"\x89PNG", "{name}");
-    }
+    let png = std::fs::read(work.join("ground_states_critical.png")).unwrap();
+    assert!(png.len() > 10_000 && png[..4] == *b"\x89PNG", "the plot");
 
     // a rerun finds every run in the results file and runs nothing again
     let before = std::fs::read_to_string(work.join("results.jsonl")).unwrap();

@@ -1,0 +1,749 @@
+#!/usr/bin/env python3
+"""The ground-state benchmark (issue 8): which sampler finds the lowest energy at equal CPU?
+
+Every run is one `vesica run --threads 1` of a scene this script writes, with
+`sampler.quench = true`, scored by `/best` attribute `lowest_total` (the lowest total
+energy among the quenched best-seen configuration and the quenched final target slots)
+divided by N. Its cost is measured as the child's user + system CPU seconds (os.wait4),
+two runs at a time on the two cores, and also counted in sweep-equivalents:
+replicas x sweeps + HMC trajectories x leapfrog steps x c, with c the measured cost of one
+leapfrog step in sweeps (calibrated per scene, below). Every method of a scene gets the
+same budgets in sweep-equivalents.
+
+Methods (each also with `[sampler.hmc]`, "+hmc"):
+  anneal   the paper's single anneal, linear T = 1e-3 -> 0
+  best4    kind = "anneal", replicas = 4 (independent restarts), budget/4 sweeps each
+  temper4  tempering, 4 slots, geometric ladder t_max = 1e-3, ln(T_s+1/T_s) = 1.81/sqrt(1.5 N)
+           (the spacing a Gaussian energy with heat capacity 3N/2 predicts for ~20 % pair
+           acceptance), the whole ladder scaled linearly to 0 by the schedule, exchanges
+           every 10 sweeps, budget/4 sweeps each
+  pop8     population annealing, 8 replicas, budget/8 sweeps each, every = 10 sweeps per
+           temperature step, ess_fraction = 0.5, systematic resampling
+  plad4    parameter-ladder exchange at one (annealed) temperature, 4 slots, budget/4 each,
+           over energy.theta_c_deg (critical scenes) or material.line_tension; spacing
+           from pilot runs (see `pilot_ladder`)
+HMC variant: every = 40 sweeps, steps = 100, dt = 0.05 adapted towards acceptance 0.7
+during a burn-in of max(40, sweeps/10) sweeps; the local sweeps are cut so that the total
+sweep-equivalents equal the budget.
+
+Results are cached: one JSON line per finished run in WORK/results.jsonl; rerunning skips
+finished runs, so an interrupted benchmark resumes.
+
+    python3 scripts/ground_states.py --vesica /tmp/vesica-bench/vesica \\
+        --work /tmp/gs_bench --out docs/ground_states          # full, ~40 min on 2 cores
+    python3 scripts/ground_states.py --quick --work DIR --out DIR/gs   # ~1-3 min
+    python3 scripts/ground_states.py --analyze-only --work DIR --out docs/ground_states
+
+Writes OUT.csv (every run), OUT_table.md (per scene: method x budget) and
+OUT_<scene>.png beside it (or under docs/figures/ when OUT is docs/ground_states).
+"""
+import argparse
+import concurrent.futures as cf
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+T_START = 1e-3
+HMC = dict(every=40, steps=100, dt=0.05, target_acceptance=0.7)
+POP = dict(replicas=8, every=10, ess_fraction=0.5)
+REPS = 4  # best-of-R, tempering and parameter-ladder slots
+
+# ---------------------------------------------------------------------------- scenes
+
+
+def mesh_n(p, q):
+    return 10 * (p * p + p * q + q * q) + 2
+
+
+SCENES = {
+    # name: dict(text (TOML tables for mesh/material/energy), N, param (ladder key or None),
+    #            hard (bool), large (bool))
+    "critical": dict(
+        title="critical angle (7,4), gamma 800, theta_c 4 deg",
+        toml="""[mesh]
+p = 7
+q = 4
+[material]
+eps = 2.0
+fvk = 800.0
+[energy]
+bend = "critical"
+theta_c_deg = 4.0
+""",
+        n=mesh_n(7, 4),
+        param=("energy.theta_c_deg", 4.0),
+        hard=True,
+    ),
+    "two_component": dict(
+        title="two-component (7,4), 5% soft, no line tension",
+        toml="""[mesh]
+p = 7
+q = 4
+[[material.types]]
+name = "hard"
+eps = 2.0
+kappa = 0.2
+fraction = 0.95
+[[material.types]]
+name = "soft"
+eps = 2.0
+kappa = 0.002
+fraction = 0.05
+[energy]
+bend = "seung-nelson"
+""",
+        n=mesh_n(7, 4),
+        param=None,
+        hard=True,
+    ),
+    "line_tension": dict(
+        title="two-component (7,4), 20% soft, line tension 5e-3",
+        toml="""[mesh]
+p = 7
+q = 4
+[material]
+line_tension = 5e-3
+[[material.types]]
+name = "hard"
+eps = 2.0
+kappa = 0.05
+fraction = 0.8
+[[material.types]]
+name = "soft"
+eps = 2.0
+kappa = 0.001
+fraction = 0.2
+[energy]
+bend = "seung-nelson"
+""",
+        n=mesh_n(7, 4),
+        param=("material.line_tension", 5e-3),
+        hard=True,
+    ),
+    "control": dict(
+        title="control: one-component buckled (7,4), gamma 3500",
+        toml="""[mesh]
+p = 7
+q = 4
+[material]
+eps = 2.0
+fvk = 3500.0
+[energy]
+bend = "seung-nelson"
+""",
+        n=mesh_n(7, 4),
+        param=None,
+        hard=False,
+    ),
+    "large": dict(
+        title="critical angle (18,10), N = 6042, gamma 800, theta_c 4 deg",
+        toml="""[mesh]
+p = 18
+q = 10
+[material]
+eps = 2.0
+fvk = 800.0
+[energy]
+bend = "critical"
+theta_c_deg = 4.0
+""",
+        n=mesh_n(18, 10),
+        param=("energy.theta_c_deg", 4.0),
+        hard=True,
+        large=True,
+    ),
+}
+
+BASE_METHODS = ["anneal", "best4", "temper4", "pop8", "plad4"]
+
+
+def methods_for(scene):
+    ms = [m for m in BASE_METHODS if m != "plad4" or SCENES[scene]["param"]]
+    return [v for m in ms for v in (m, m + "+hmc")]
+
+
+# ------------------------------------------------------------------------- the runs
+
+
+def replicas_of(method):
+    base = method.split("+")[0]
+    return {"anneal": 1, "best4": REPS, "temper4": REPS, "pop8": POP["replicas"], "plad4": REPS}[base]
+
+
+def plan_sweeps(method, budget, c):
+    """(local sweeps per replica, trajectories per replica, HMC `every`) for a budget in
+    sweep-equivalents (replicas x (sweeps + trajectories x steps x c)). With HMC, k =
+    round(per / (40 + steps c)) trajectories (at least 1), sweeps = per - k steps c, and
+    every = sweeps // k (about 40), so that the cost matches the budget to a sweep."""
+    r = replicas_of(method)
+    per = budget / r
+    if not method.endswith("+hmc"):
+        return int(round(per)), 0, None
+    j = HMC["steps"] * c
+    k = max(1, int(round(per / (HMC["every"] + j))))
+    s = max(1, int(round(per - k * j)))
+    every = max(1, s // k)
+    return s, s // every, every
+
+
+def scene_text(scene, method, sweeps, seed, ladder=None, hmc=True, every=None):
+    """The whole scene file for one run."""
+    n = SCENES[scene]["n"]
+    base = method.split("+")[0]
+    lines = [f"seed = {seed}", SCENES[scene]["toml"]]
+    kind = {"anneal": "anneal", "best4": "anneal", "temper4": "tempering", "pop8": "population", "plad4": "tempering"}[base]
+    s = [
+        "[sampler]",
+        f'kind = "{kind}"',
+        f"sweeps = {sweeps}",
+        "step = 0.05",
+        "quench = true",
+        f"replicas = {replicas_of(method)}",
+    ]
+    if base == "temper4":
+        lnr = 1.81 / math.sqrt(1.5 * n)
+        t_min = T_START * math.exp(-lnr * (REPS - 1))
+        s += [f"t_min = {t_min!r}", f"t_max = {T_START!r}", "exchange_every = 10", 'ladder = "geometric"']
+    if base == "plad4":
+        s += [f"t_min = {T_START!r}", f"t_max = {T_START!r}", "exchange_every = 10", 'ladder = "geometric"']
+    if method.endswith("+hmc") and hmc:
+        e = every or HMC["every"]
+        s.append(f"burnin = {min(sweeps, max(e, sweeps // 10))}")
+    lines.append("\n".join(s))
+    lines.append(f'[sampler.schedule]\nkind = "linear"\nt_start = {T_START!r}\nt_end = 0.0')
+    if base == "pop8":
+        lines.append(
+            f'[sampler.population]\nevery = {POP["every"]}\n'
+            + f'ess_fraction = {POP["ess_fraction"]}\nresampling = "systematic"'
+        )
+    if base == "plad4":
+        key, _ = SCENES[scene]["param"]
+        vals = ", ".join(repr(float(v)) for v in ladder)
+        lines.append(f'[sampler.parameter_ladder]\nkey = "{key}"\nvalues = [{vals}]')
+    if method.endswith("+hmc") and hmc:
+        lines.append(
+            "[sampler.hmc]\n"
+            f"every = {every or HMC['every']}\nsteps = {HMC['steps']}\ndt = {HMC['dt']}\n"
+            f"target_acceptance = {HMC['target_acceptance']}\nadapt = true"
+        )
+    big = sweeps + 1
+    lines.append(
+        f"[output]\nsample_every = {max(1, sweeps // 20)}\nframe_every = {big}\ncheckpoint_every = {big}"
+    )
+    return "\n".join(lines) + "\n"
+
+
+def run_vesica(vesica, text, path, quench=True):
+    """Run one scene; returns (cpu seconds, wall seconds, h5 path)."""
+    if not quench:
+        text = text.replace("quench = true", "quench = false")
+    toml = path + ".toml"
+    h5 = path + ".h5"
+    with open(toml, "w") as f:
+        f.write(text)
+    t0 = time.time()
+    with open(path + ".log", "w") as log:
+        p = subprocess.Popen(
+            [vesica, "run", toml, "-o", h5, "--force", "--threads", "1"], stdout=log, stderr=subprocess.STDOUT
+        )
+        _, status, ru = os.wait4(p.pid, 0)
+        p.returncode = os.waitstatus_to_exitcode(status)
+    wall = time.time() - t0
+    if p.returncode != 0:
+        with open(path + ".log") as f:
+            raise RuntimeError(f"vesica failed ({p.returncode}) on {toml}: {f.read()[-2000:]}")
+    return ru.ru_utime + ru.ru_stime, wall, h5
+
+
+def read_result(h5, n):
+    import h5py
+
+    with h5py.File(h5, "r") as f:
+        b = f["best"].attrs
+        out = dict(
+            e=float(b["lowest_total"]) / n,
+            quench_iterations=int(np.sum(f["quench/iterations"][:])),
+            quench_converged=int(np.min(f["quench/converged"][:])),
+        )
+        if "exchange" in f:
+            out["pair_acceptance"] = [float(x) for x in f["exchange/acceptance"][:]]
+            out["round_trips"] = int(np.sum(f["exchange/round_trips"][:]))
+        if "population" in f:
+            p = f["population"]
+            out["families_end"] = int(p["families"][-1])
+            out["resamplings"] = int(np.sum(p["resampled"][:]))
+            out["ess_min"] = float(np.min(p["ess"][:]))
+    return out
+
+
+class Store:
+    def __init__(self, path):
+        self.path = path
+        self.lock = threading.Lock()
+        self.rows = {}
+        if os.path.exists(path):
+            with open(path) as f:
+                for line in f:
+                    line = line.strip()
+                    if line:
+                        r = json.loads(line)
+                        self.rows[r["key"]] = r
+
+    def get(self, key):
+        return self.rows.get(key)
+
+    def put(self, row):
+        with self.lock:
+            self.rows[row["key"]] = row
+            with open(self.path, "a") as f:
+                f.write(json.dumps(row) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+
+
+class Bench:
+    def __init__(self, args):
+        self.a = args
+        os.makedirs(os.path.join(args.work, "runs"), exist_ok=True)
+        self.store = Store(os.path.join(args.work, "results.jsonl"))
+        self.pool = cf.ThreadPoolExecutor(max_workers=args.jobs)
+
+    def job(self, key, fn):
+        """Run fn() -> dict unless `key` is cached; returns the row (a future)."""
+        row = self.store.get(key)
+        if row is not None:
+            f = cf.Future()
+            f.set_result(row)
+            return f
+
+        def go():
+            r = fn()
+            r["key"] = key
+            self.store.put(r)
+            print(f"[{time.strftime('%H:%M:%S')}] {key}: {json.dumps({k: v for k, v in r.items() if k != 'key'})}", flush=True)
+            return r
+
+        return self.pool.submit(go)
+
+    def path(self, key):
+        return os.path.join(self.a.work, "runs", key.replace("/", "_"))
+
+    # -- the cost of a leapfrog step, in sweeps
+    def calibrate(self, scene):
+        """c = CPU of one leapfrog step / CPU of one sweep, from three runs without
+        quench: S and 2S plain sweeps (their difference is S sweeps without the start-up
+        cost) and S sweeps with one 100-step trajectory every 10 sweeps."""
+        s = 1000 if (SCENES[scene].get("large") or self.a.quick) else 4000
+        futs = {}
+        for v, m, sw, every in (("plain", "anneal", s, 0), ("plain2", "anneal", 2 * s, 0), ("hmc", "anneal+hmc", s, 10)):
+            key = f"calib/{scene}/{v}/{s}"
+            text = scene_text(scene, m, sw, 7, every=every or None)
+
+            def fn(text=text, key=key, sw=sw):
+                cpu, wall, h5 = run_vesica(self.a.vesica, text, self.path(key), quench=False)
+                os.remove(h5)
+                return dict(kind="calib", scene=scene, cpu=cpu, wall=wall, sweeps=sw)
+
+            futs[v] = self.job(key, fn)
+        return futs
+
+    def step_cost(self, scene, futs):
+        s = futs["plain"].result()["sweeps"]
+        plain, plain2, hmc = (futs[k].result()["cpu"] for k in ("plain", "plain2", "hmc"))
+        steps = (s // 10) * HMC["steps"]
+        per_sweep = max(plain2 - plain, 1e-9) / s
+        c = max(1e-3, (hmc - plain) / steps / per_sweep)
+        print(f"{scene}: one leapfrog step = {c:.3f} sweeps (sweep {per_sweep*1e3:.3f} ms CPU)", flush=True)
+        return c
+
+    # -- the parameter ladder's spacing, from pilot runs
+    def pilot_ladder(self, scene, budget, c):
+        """Rule: 4 values from the scene's own value. theta_c: geometric, theta_c * f^s,
+        starting f = 1.25; line tension: Gamma (1 - s d), starting d = 1/3 (down to 0).
+        A pilot run (plad4, smallest budget, one seed) measures the mean pair acceptance;
+        below 0.1 the spread (ln f, or d) is halved, above 0.4 doubled (d at most 1/3),
+        at most 4 pilots; the last pilot's ladder is used."""
+        key, v0 = SCENES[scene]["param"]
+        spread = 1.25 if key == "energy.theta_c_deg" else 1.0 / 3.0
+        ladder = None
+        history = []
+        for it in range(1 if self.a.quick else 4):
+            if key == "energy.theta_c_deg":
+                ladder = [v0 * spread**s for s in range(REPS)]
+            else:
+                ladder = [v0 * (1 - s * spread) for s in range(REPS)]
+                ladder[-1] = max(ladder[-1], 0.0)
+            sweeps, _, _ = plan_sweeps("plad4", budget, c)
+            k = f"pilot/{scene}/{it}/{spread:.6g}"
+            text = scene_text(scene, "plad4", sweeps, 99, ladder=ladder)
+
+            def fn(text=text, k=k, ladder=ladder):
+                cpu, wall, h5 = run_vesica(self.a.vesica, text, self.path(k))
+                r = read_result(h5, SCENES[scene]["n"])
+                os.remove(h5)
+                r.update(kind="pilot", scene=scene, cpu=cpu, wall=wall, ladder=ladder, sweeps=sweeps)
+                return r
+
+            r = self.job(k, fn).result()
+            acc = float(np.mean(r["pair_acceptance"]))
+            history.append((ladder, r["pair_acceptance"], r["cpu"]))
+            if acc < 0.1:
+                spread = math.sqrt(spread) if key == "energy.theta_c_deg" else spread / 2
+            elif acc > 0.4 and not (key != "energy.theta_c_deg" and spread >= 1 / 3):
+                spread = spread**2 if key == "energy.theta_c_deg" else min(1 / 3, spread * 2)
+            else:
+                break
+        print(f"{scene}: parameter ladder {ladder} (pilots: {history})", flush=True)
+        return ladder
+
+    def one(self, scene, method, budget, seed, c, ladder, tag="run"):
+        sweeps, traj, every = plan_sweeps(method, budget, c)
+        r = replicas_of(method)
+        key = f"{tag}/{scene}/{method}/{budget}/{seed}"
+        text = scene_text(scene, method, sweeps, seed, ladder=ladder, every=every)
+
+        def fn():
+            cpu, wall, h5 = run_vesica(self.a.vesica, text, self.path(key))
+            res = read_result(h5, SCENES[scene]["n"])
+            if not self.a.keep:
+                os.remove(h5)
+            res.update(
+                kind=tag,
+                scene=scene,
+                method=method,
+                budget=budget,
+                seed=seed,
+                cpu=cpu,
+                wall=wall,
+                replicas=r,
+                sweeps=sweeps,
+                trajectories=traj * r,
+                hmc_every=every,
+                step_cost=c,
+                sweep_eq=r * (sweeps + traj * HMC["steps"] * c),
+                ladder=ladder if method.startswith("plad4") else None,
+            )
+            return res
+
+        return self.job(key, fn)
+
+    def run_scene(self, scene, budgets, seeds, methods, n_long, calib=None):
+        c = self.step_cost(scene, calib or self.calibrate(scene))
+        ladder = None
+        if any(m.startswith("plad4") for m in methods):
+            ladder = self.pilot_ladder(scene, budgets[0], c)
+        futs = []
+        for i in range(n_long):
+            futs.append(self.one(scene, "anneal", 4 * budgets[-1], 500 + i, c, None, tag="long"))
+        for b in budgets:
+            for seed in seeds:
+                for m in methods:
+                    futs.append(self.one(scene, m, b, seed, c, ladder))
+        return futs
+
+
+def pick_large_method(rows, top_budget):
+    """The best small-shell method other than the anneal: lowest mean (over the hard
+    small scenes) of its median (E - E_best)/N at the top budget."""
+    hard = [s for s, d in SCENES.items() if d["hard"] and not d.get("large")]
+    scores = {}
+    for s in hard:
+        srows = [r for r in rows if r.get("scene") == s and r.get("kind") in ("run", "long")]
+        if not srows:
+            continue
+        eb = min(r["e"] for r in srows)
+        for m in {r["method"] for r in srows if r["kind"] == "run"}:
+            es = [r["e"] - eb for r in srows if r["kind"] == "run" and r["method"] == m and r["budget"] == top_budget]
+            if es:
+                scores.setdefault(m, []).append(float(np.median(es)))
+    cands = {m: np.mean(v) for m, v in scores.items() if m != "anneal" and len(v) == len(hard)}
+    if not cands:
+        return "best4"
+    return min(cands, key=cands.get)
+
+
+def run_all(a):
+    b = Bench(a)
+    if a.quick:
+        plan = [("critical", [500, 2000], [1, 2], methods_for("critical"), 1)]
+        large = None
+    else:
+        small_b = a.budgets
+        plan = [
+            (s, small_b, list(range(1, a.seeds + 1)), methods_for(s), 3)
+            for s in ("critical", "two_component", "line_tension", "control")
+        ]
+        large = (a.large_budgets, [1, 2, 3], 2)
+    futs = []
+    # scenes are queued one after another; the pool runs a.jobs runs at a time
+    calib = {p[0]: b.calibrate(p[0]) for p in plan}
+    for scene, budgets, seeds, methods, n_long in plan:
+        futs += b.run_scene(scene, budgets, seeds, methods, n_long, calib[scene])
+    for f in futs:
+        f.result()
+    if large is not None:
+        budgets, seeds, n_long = large
+        m = a.large_method or pick_large_method(list(b.store.rows.values()), a.budgets[-1])
+        print(f"large shell: anneal and {m}", flush=True)
+        for f in b.run_scene("large", budgets, seeds, ["anneal", m], n_long):
+            f.result()
+    b.pool.shutdown()
+    return b.store
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--vesica", default="target/release/vesica")
+    ap.add_argument("--work", default="/tmp/ground_states")
+    ap.add_argument("--out", default="docs/ground_states")
+    ap.add_argument("--quick", action="store_true", help="one scene, 2 budgets, 2 seeds, all methods")
+    ap.add_argument("--analyze-only", action="store_true", help="only tabulate and plot WORK/results.jsonl")
+    ap.add_argument("--jobs", type=int, default=2, help="runs at once (each one thread)")
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--budgets", type=int, nargs="+", default=[1250, 3536, 10000])
+    ap.add_argument("--large-budgets", type=int, nargs="+", default=[1250, 3536, 10000])
+    ap.add_argument("--large-method", default=None)
+    ap.add_argument("--keep", action="store_true", help="keep the .h5 files")
+    ap.add_argument("--table", default=None, help="markdown tables (default WORK/ground_states_table.md)")
+    ap.add_argument("--figures", default=None, help="figure directory (default docs/figures for docs/ground_states)")
+    a = ap.parse_args()
+    a.vesica = os.path.abspath(a.vesica)
+    if not a.analyze_only:
+        run_all(a)
+    analyze(a)
+
+
+DELTA_REL = 0.005  # target: E <= E_best + delta, delta/N = 0.5 % of |E_best/N| (fixed before any result)
+BOOT = 2000
+
+
+def cell_stats(excess, cpu, delta):
+    excess = np.asarray(excess, float)
+    p = float(np.mean(excess <= delta))
+    t = float(np.mean(cpu))
+    return p, t, ttt99(p, t), float(np.median(excess))
+
+
+def ttt99(p, t):
+    """Time to reach the target with 99 % probability by independent repeats."""
+    if p <= 0:
+        return math.inf
+    if p >= 1:
+        return t
+    return t * math.log(0.01) / math.log(1 - p)
+
+
+def speedup(ex_m, cpu_m, ex_a, cpu_a, delta, rng):
+    """Point estimate and bootstrap 95 % interval (seeds resampled within each cell) of
+    the speed-up over the anneal: TTT99(anneal) / TTT99(method) when both cells reach the
+    target at least once, else median excess (anneal) / median excess (method). Returns
+    (kind, estimate, lo, hi)."""
+    ex_m, cpu_m, ex_a, cpu_a = (np.asarray(x, float) for x in (ex_m, cpu_m, ex_a, cpu_a))
+
+    def stat(em, cm, ea, ca, kind):
+        if kind == "ttt":
+            tm = ttt99(float(np.mean(em <= delta)), float(np.mean(cm)))
+            ta = ttt99(float(np.mean(ea <= delta)), float(np.mean(ca)))
+            if math.isinf(tm):
+                return 0.0 if not math.isinf(ta) else 1.0
+            return ta / tm
+        mm, ma = float(np.median(em)), float(np.median(ea))
+        if mm <= 0:
+            return math.inf if ma > 0 else 1.0
+        return ma / mm
+
+    pm, pa = np.mean(ex_m <= delta), np.mean(ex_a <= delta)
+    kind = "ttt" if (pm > 0 and pa > 0) else "excess"
+    est = stat(ex_m, cpu_m, ex_a, cpu_a, kind)
+    bs = np.empty(BOOT)
+    for k in range(BOOT):
+        im = rng.integers(0, len(ex_m), len(ex_m))
+        ia = rng.integers(0, len(ex_a), len(ex_a))
+        bs[k] = stat(ex_m[im], cpu_m[im], ex_a[ia], cpu_a[ia], kind)
+    lo, hi = np.quantile(bs, [0.025, 0.975], method="inverted_cdf")
+    return kind, est, float(lo), float(hi)
+
+
+def fmt(x, d=3):
+    if x is None:
+        return ""
+    if isinstance(x, float) and math.isinf(x):
+        return "inf"
+    if isinstance(x, float) and math.isnan(x):
+        return "nan"
+    return f"{x:.{d}g}"
+
+
+def analyze(a):
+    import csv
+
+    rows = list(Store(os.path.join(a.work, "results.jsonl")).rows.values())
+    rng = np.random.default_rng(20130307)
+    out_dir = os.path.dirname(os.path.abspath(a.out))
+    fig_dir = a.figures or (os.path.join(out_dir, "figures") if os.path.basename(out_dir) == "docs" else out_dir)
+    os.makedirs(fig_dir, exist_ok=True)
+    scenes = [s for s in SCENES if any(r.get("scene") == s and r.get("kind") == "run" for r in rows)]
+    table = ["# Ground-state benchmark: tables", ""]
+    summary = []
+    csv_rows = []
+    for scene in scenes:
+        n = SCENES[scene]["n"]
+        scored = [r for r in rows if r.get("scene") == scene and r.get("kind") in ("run", "long", "pilot")]
+        e_best = min(r["e"] for r in scored)
+        delta = DELTA_REL * abs(e_best)
+        runs = [r for r in scored if r["kind"] == "run"]
+        for r in sorted(scored, key=lambda r: (r["kind"], r.get("method", ""), r.get("budget", 0), r.get("seed", 0))):
+            acc = r.get("pair_acceptance")
+            csv_rows.append(
+                dict(
+                    scene=scene,
+                    kind=r["kind"],
+                    method=r.get("method", "plad4" if r["kind"] == "pilot" else ""),
+                    budget=r.get("budget", ""),
+                    seed=r.get("seed", ""),
+                    n=n,
+                    replicas=r.get("replicas", ""),
+                    sweeps=r.get("sweeps", ""),
+                    trajectories=r.get("trajectories", ""),
+                    step_cost_sweeps=fmt(r.get("step_cost"), 4),
+                    sweep_eq=fmt(r.get("sweep_eq"), 6),
+                    cpu_s=f"{r['cpu']:.3f}",
+                    wall_s=f"{r['wall']:.3f}",
+                    e_per_n=repr(r["e"]),
+                    excess_per_n=repr(r["e"] - e_best),
+                    quench_iterations=r.get("quench_iterations", ""),
+                    pair_acceptance=";".join(f"{x:.3f}" for x in acc) if acc else "",
+                    round_trips=r.get("round_trips", ""),
+                    families_end=r.get("families_end", ""),
+                    resamplings=r.get("resamplings", ""),
+                    ladder=";".join(f"{x:.6g}" for x in r["ladder"]) if r.get("ladder") else "",
+                )
+            )
+        budgets = sorted({r["budget"] for r in runs})
+        methods = [m for m in methods_for(scene) if any(r["method"] == m for r in runs)]
+        table += [
+            f"## {SCENES[scene]['title']} (`{scene}`, N = {n})",
+            "",
+            f"E_best/N = {e_best:.7g} (lowest of {len(scored)} runs, including "
+            f"{sum(r['kind'] == 'long' for r in scored)} long anneals); delta/N = {delta:.3g}.",
+            "",
+            "| method | budget (sweep-eq) | seeds | CPU s | median (E-E_best)/N | IQR | p | TTT99 s | speed-up vs anneal [95%] |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        cells = {}
+        for b in budgets:
+            for m in methods:
+                c = [r for r in runs if r["method"] == m and r["budget"] == b]
+                if c:
+                    cells[(m, b)] = c
+        for m in methods:
+            for b in budgets:
+                c = cells.get((m, b))
+                if not c:
+                    continue
+                ex = [r["e"] - e_best for r in c]
+                cpu = [r["cpu"] for r in c]
+                p, t, ttt, med = cell_stats(ex, cpu, delta)
+                q1, q3 = np.percentile(ex, [25, 75])
+                sp = ""
+                spd = None
+                if m != "anneal" and ("anneal", b) in cells:
+                    an = cells[("anneal", b)]
+                    spd = speedup(ex, cpu, [r["e"] - e_best for r in an], [r["cpu"] for r in an], delta, rng)
+                    kind, est, lo, hi = spd
+                    sp = f"{fmt(est)} [{fmt(lo)}, {fmt(hi)}] ({'TTT' if kind == 'ttt' else 'excess'})"
+                table.append(
+                    f"| {m} | {b} | {len(c)} | {t:.2f} | {med:.3g} | {q1:.3g} .. {q3:.3g} | {p:.2f} | {fmt(ttt)} | {sp} |"
+                )
+                summary.append(
+                    dict(scene=scene, method=m, budget=b, seeds=len(c), cpu=t, median=med, q1=q1, q3=q3, p=p,
+                         ttt=ttt, speedup=spd, sweep_eq=float(np.mean([r["sweep_eq"] for r in c])))
+                )
+        # diagnostics
+        diag = []
+        for m in methods:
+            c = [r for r in runs if r["method"] == m]
+            if any(r.get("pair_acceptance") for r in c):
+                for b in budgets:
+                    cb = [r for r in c if r["budget"] == b and r.get("pair_acceptance")]
+                    if cb:
+                        acc = np.array([r["pair_acceptance"] for r in cb])
+                        rt = sum(r.get("round_trips", 0) for r in cb)
+                        diag.append(f"| {m} | {b} | pair acceptance {', '.join(f'{x:.3f}' for x in acc.mean(0))} | round trips {rt} |")
+            if any("families_end" in r for r in c):
+                for b in budgets:
+                    cb = [r for r in c if r["budget"] == b and "families_end" in r]
+                    if cb:
+                        fam = [r["families_end"] for r in cb]
+                        res = [r["resamplings"] for r in cb]
+                        diag.append(f"| {m} | {b} | families at the end {min(fam)}..{max(fam)} of {POP['replicas']} | resamplings {int(np.mean(res))} |")
+        if diag:
+            table += ["", "| method | budget | exchange / population | |", "|---|---|---|---|"] + diag
+        ladder = next((r["ladder"] for r in runs if r.get("ladder")), None)
+        pilots = [r for r in rows if r.get("scene") == scene and r.get("kind") == "pilot"]
+        if pilots:
+            table += ["", f"Parameter-ladder pilots ({SCENES[scene]['param'][0]}), {len(pilots)} runs, "
+                      f"{sum(r['cpu'] for r in pilots):.1f} CPU s in all:", ""]
+            for r in pilots:
+                table.append(f"- values {', '.join(f'{x:.4g}' for x in r['ladder'])}: pair acceptance "
+                             f"{', '.join(f'{x:.2f}' for x in r['pair_acceptance'])} ({r['cpu']:.1f} CPU s)")
+            if ladder:
+                table.append(f"- used: {', '.join(f'{x:.4g}' for x in ladder)}")
+        calib = [r for r in runs if r.get("step_cost")]
+        if calib:
+            table += ["", f"One HMC leapfrog step = {calib[0]['step_cost']:.3f} sweeps (measured)."]
+        table.append("")
+        plot_scene(scene, [x for x in summary if x["scene"] == scene], e_best, delta, fig_dir)
+    with open(a.out + ".csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(csv_rows[0].keys()))
+        w.writeheader()
+        w.writerows(csv_rows)
+    tpath = a.table or os.path.join(a.work, "ground_states_table.md")
+    with open(tpath, "w") as f:
+        f.write("\n".join(table) + "\n")
+    with open(os.path.join(a.work, "summary.json"), "w") as f:
+        json.dump(summary, f, default=lambda x: None if isinstance(x, float) and not math.isfinite(x) else x)
+    print("\n".join(table))
+    print(f"wrote {a.out}.csv, {tpath}, figures in {fig_dir}")
+
+
+def plot_scene(scene, cells, e_best, delta, fig_dir):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    pos = [c["median"] for c in cells if c["median"] > 0] + [c["q3"] for c in cells if c["q3"] > 0]
+    floor = (min(pos) / 3) if pos else delta / 10
+    colours = {}
+    for m in dict.fromkeys(c["method"] for c in cells):
+        cs = sorted((c for c in cells if c["method"] == m), key=lambda c: c["budget"])
+        base = m.split("+")[0]
+        col = colours.setdefault(base, f"C{len(colours)}")
+        x = [c["cpu"] for c in cs]
+        y = [max(c["median"], floor) for c in cs]
+        lo = [y[i] - max(cs[i]["q1"], floor) for i in range(len(cs))]
+        hi = [max(cs[i]["q3"], floor) - y[i] for i in range(len(cs))]
+        ax.errorbar(x, y, yerr=[lo, hi], color=col, ls="--" if m.endswith("+hmc") else "-",
+                    marker="s" if m.endswith("+hmc") else "o", capsize=3, label=m)
+    ax.axhline(delta, color="grey", lw=0.8, ls=":", label="delta (target)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("CPU seconds per run (one thread, quench included)")
+    ax.set_ylabel("median (E - E_best)/N  (bars: IQR; floor = 0)")
+    ax.set_title(f"{SCENES[scene]['title']}\nE_best/N = {e_best:.6g}", fontsize=10)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(os.path.join(fig_dir, f"ground_states_{scene}.png"), dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
