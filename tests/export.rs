@@ -1439,8 +1439,10 @@ fn xdmf_names_every_frame_and_final_state_by_existing_datasets() {
     let dir = tempfile::tempdir().unwrap();
     let h5 = make_run(dir.path());
     let t = Truth::read(&h5);
-    // Through export (the CLI's route) beside the file ...
+    // `vesica run` wrote one beside the file; export (the CLI's route) remakes it, the
+    // same bytes ...
     let xdmf = dir.path().join("run.xdmf");
+    let by_run = std::fs::read(&xdmf).expect("vesica run writes OUT.xdmf beside OUT.h5");
     assert_eq!(
         export(
             &h5,
@@ -1449,11 +1451,12 @@ fn xdmf_names_every_frame_and_final_state_by_existing_datasets() {
             0,
             None,
             false,
-            false
+            true
         )
         .unwrap(),
         vec![xdmf.clone()]
     );
+    assert_eq!(std::fs::read(&xdmf).unwrap(), by_run);
     check_xdmf(&xdmf, &h5, "run.h5", &t, t.k());
     python_xml_check(std::slice::from_ref(&xdmf));
     // ... and directly, into another directory: the path is relative to the XDMF file.
