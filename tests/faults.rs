@@ -654,3 +654,519 @@ fn a_corpus_of_checkpoint_edits_is_refused_in_one_line() {
     assert!(cp.verify(&loose).is_err());
     cp0.verify(&x).unwrap();
 }
+
+// ---------------------------------------------------------------------------------
+// 2 and 3. Writer failures stop the run at once; a full disk never makes the file
+// unreadable. At the Writer API level, with synthetic records (deterministic).
+
+use std::sync::Arc;
+use vesica::io::writer::{Final, Frame, RunInfo, Sample, Writer};
+use vesica::model::Energies;
+
+/// A tiny tmpfs, unmounted on drop; None (and a message) where mounting is impossible.
+struct Tmpfs {
+    dir: tempfile::TempDir,
+}
+
+impl Tmpfs {
+    fn mount(bytes: u64) -> Option<Tmpfs> {
+        let dir = tempfile::tempdir().unwrap();
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(dir.path())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            eprintln!("SKIPPED: cannot mount a tmpfs here (needs root); full-disk case not run");
+            return None;
+        }
+        Some(Tmpfs { dir })
+    }
+
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// Fills the file system until at most `leave` bytes are free.
+    fn fill(&self, leave: u64) {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.path().join("filler"))
+            .unwrap();
+        let block = vec![0xa5u8; 4096];
+        loop {
+            let free = vesica::io::fault::free_bytes(self.path()).unwrap();
+            if free <= leave {
+                break;
+            }
+            let n = (free - leave).min(block.len() as u64) as usize;
+            if f.write_all(&block[..n]).is_err() {
+                break;
+            }
+        }
+        let _ = f.flush();
+    }
+
+    fn unfill(&self) {
+        std::fs::remove_file(self.path().join("filler")).unwrap();
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let ok = std::process::Command::new("umount")
+            .arg(self.dir.path())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            let _ = std::process::Command::new("umount")
+                .arg("-l")
+                .arg(self.dir.path())
+                .status();
+        }
+    }
+}
+
+const R: usize = 2;
+
+fn info() -> RunInfo {
+    let mesh = Arc::new(vesica::mesh::Mesh::icosadeltahedron(4, 0));
+    RunInfo {
+        seed: 1,
+        scene_toml: "seed = 1\n".into(),
+        mesh,
+        slots: R,
+        terms: vec!["stretch", "bend"],
+        gamma: 1.0,
+        young_modulus: 1.0,
+        bending_rigidity: 1.0,
+        type_names: vec!["a".into()],
+        type_eps: vec![2.0],
+        type_kappa: vec![1.0],
+        type_count: vec![162],
+        line_tension: 0.0,
+        bend: "seung-nelson".into(),
+        theta_c_deg: f64::NAN,
+        pressure: 0.0,
+        sampler: "anneal".into(),
+        tempering: false,
+    }
+}
+
+fn n() -> usize {
+    info().mesh.n_vertices()
+}
+
+/// Deterministic, poorly compressible values for record k.
+fn value(k: u64, i: usize) -> f64 {
+    let x = (k as f64 + 1.0) * 0.618_033_988_75 + i as f64 * 0.414_213_562;
+    (x * 1e4).sin()
+}
+
+fn sample(k: u64) -> Sample {
+    Sample {
+        step: k,
+        temperature: vec![1e-3; R],
+        energies: (0..R)
+            .map(|s| Energies::from_values([value(k, s), value(k, s + 7), 0.0, 0.0]))
+            .collect(),
+        acceptance_displacement: vec![0.5; R],
+        acceptance_swap: vec![0.0; R],
+        drift: vec![0.0; R],
+        replica: (0..R as i32).collect(),
+    }
+}
+
+fn frame(k: u64) -> Frame {
+    Frame {
+        step: k,
+        positions: (0..R * n() * 3).map(|i| value(k, i)).collect(),
+        types: vec![0; R * n()],
+    }
+}
+
+fn final_record(k: u64) -> Final {
+    Final {
+        step: k,
+        positions: (0..R * n() * 3).map(|i| value(k + 1000, i)).collect(),
+        types: vec![0; R * n()],
+        temperature: vec![1e-3; R],
+        energies: vec![Energies::from_values([1.0, 2.0, 0.0, 0.0]); R],
+        replica: (0..R as i32).collect(),
+        exchange: None,
+        exchange_every: 10,
+        ladder: vec![1.0; R],
+        quench: None,
+        wall_seconds: 1.0,
+        threads: 1,
+    }
+}
+
+/// A checkpoint for the synthetic run: the fixture's, with the counters of record k.
+fn cp_at(k: u64, samples: u64, frames: u64) -> Checkpoint {
+    let mut cp = checkpoint::decode(&fixture().bytes).unwrap();
+    cp.done = k;
+    cp.samples_written = samples;
+    cp.frames_written = frames;
+    cp
+}
+
+/// The synthetic run: a sample per step, a frame every 3rd, a checkpoint every 5th
+/// (rows counted as the driver does). Sends steps `from..to`; returns (samples, frames)
+/// of the last checkpoint sent.
+fn feed(w: &Writer, cp: &Path, from: u64, to: u64, rows: &mut (u64, u64)) {
+    for k in from..to {
+        w.sample(sample(k));
+        rows.0 += 1;
+        if k % 3 == 0 {
+            w.frame(frame(k));
+            rows.1 += 1;
+        }
+        if k % 5 == 0 {
+            w.checkpoint(cp_at(k, rows.0, rows.1), cp.to_path_buf());
+        }
+    }
+}
+
+fn status(path: &Path) -> String {
+    let f = hdf5::File::open(path).expect("the output opens");
+    vesica::io::h5::read_attr_str(&f, "status").unwrap()
+}
+
+fn assert_one_line(e: &str) {
+    assert!(!e.contains('\n') && e.len() < 400, "one short line: {e}");
+}
+
+/// The run written without faults: what a resume must reproduce bitwise.
+fn reference(dir: &Path, steps: u64) -> PathBuf {
+    let out = dir.join("reference.h5");
+    let cp = dir.join("reference.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, steps, &mut rows);
+    w.finish(final_record(steps)).unwrap();
+    out
+}
+
+#[test]
+fn full_disk_at_creation_leaves_no_file() {
+    let _f = fixture();
+    let _s = serial();
+    let Some(fs) = Tmpfs::mount(4 << 20) else {
+        return;
+    };
+    fs.fill(32 * 1024);
+    let out = fs.path().join("o.h5");
+    let e = Writer::create(&out, &info(), false)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert_one_line(&e);
+    assert!(
+        e.starts_with(&format!(
+            "{}: disk full: creating the output needs ",
+            out.display()
+        )),
+        "{e}"
+    );
+    assert!(!out.exists(), "no partial file");
+    // A little more room, but not for the reserve: refused the same way, nothing left.
+    fs.unfill();
+    fs.fill(600 * 1024);
+    let e = Writer::create(&out, &info(), false)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("disk full"), "{e}");
+    assert!(!out.exists(), "no partial file");
+    fs.unfill();
+    let w = Writer::create(&out, &info(), false).unwrap();
+    drop(w);
+    assert_eq!(status(&out), "running");
+}
+
+#[test]
+fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
+    let _f = fixture();
+    let _s = serial();
+    let Some(fs) = Tmpfs::mount(8 << 20) else {
+        return;
+    };
+    let reference = reference(fs.path(), 40);
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create_reserving(&out, &info(), false, 0).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, 1, &mut rows);
+    w.sync().unwrap();
+    feed(&w, &cp, 1, 11, &mut rows);
+    w.sync().unwrap();
+    assert!(w.failure().is_none());
+    fs.fill(0);
+    // The disk is full: the writer says so within a few records, not at the end.
+    let mut k = 11;
+    while w.failure().is_none() {
+        assert!(k < 400, "no failure reported on a full disk");
+        w.sample(sample(k));
+        if k % 3 == 0 {
+            w.frame(frame(k));
+        }
+        let _ = w.sync();
+        k += 1;
+    }
+    let e = w.failure().unwrap();
+    assert_one_line(&e);
+    assert!(
+        e.starts_with(&format!("{}: disk full: writing the next ", out.display())),
+        "{e}"
+    );
+    assert!(
+        e.ends_with(&format!(
+            "; the last good checkpoint is {} (sweep 10)",
+            cp.display()
+        )),
+        "{e}"
+    );
+    // Later records are dropped; close and finish say the same.
+    feed(&w, &cp, k, k + 3, &mut rows);
+    assert_eq!(w.sync().unwrap_err(), e);
+    let e2 = w.finish(final_record(40)).unwrap_err().to_string();
+    assert_eq!(e2, e);
+    // The file opens (even before space is freed), as its last flushed state.
+    assert_eq!(status(&out), "running");
+    let f = hdf5::File::open(&out).unwrap();
+    let stored = vesica::io::h5::stored_rows(&f).unwrap();
+    assert!(!f.link_exists("final"));
+    drop(f);
+    let c = checkpoint::read(&cp).unwrap();
+    assert_eq!(c.done, 10);
+    assert!(
+        stored.0 >= c.samples_written && stored.1 >= c.frames_written,
+        "{stored:?}"
+    );
+    assert!(!checkpoint::tmp_path(&cp).exists());
+    let _ = datasets(&out); // every dataset reads
+
+    // Space freed: a resume from the checkpoint finishes the run bitwise identical.
+    fs.unfill();
+    let w = Writer::append(
+        &out,
+        &info(),
+        c.samples_written as usize,
+        c.frames_written as usize,
+        false,
+    )
+    .unwrap();
+    let mut rows = (c.samples_written, c.frames_written);
+    feed(&w, &cp, c.done + 1, 40, &mut rows);
+    w.finish(final_record(40)).unwrap();
+    assert_eq!(status(&out), "complete");
+    assert_same_datasets(&reference, &out, "resumed after a full disk");
+}
+
+#[test]
+fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
+    let _f = fixture();
+    let _s = serial();
+    let Some(fs) = Tmpfs::mount(8 << 20) else {
+        return;
+    };
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, 9, &mut rows);
+    w.sync().unwrap();
+    let before = std::fs::read(&cp).unwrap();
+    fs.fill(0);
+    // The HDF5 rows go into reserved space; the checkpoint file cannot be written.
+    let e = w
+        .checkpoint_sync(cp_at(9, rows.0, rows.1), cp.clone())
+        .unwrap_err();
+    assert_one_line(&e);
+    assert_eq!(
+        e,
+        format!(
+            "{}: cannot write the checkpoint: disk full (No space left on device); \
+             the last good checkpoint is {} (sweep 5)",
+            cp.display(),
+            cp.display()
+        )
+    );
+    assert_eq!(
+        std::fs::read(&cp).unwrap(),
+        before,
+        "the previous checkpoint intact"
+    );
+    assert!(!checkpoint::tmp_path(&cp).exists(), "no temporary left");
+    assert_eq!(checkpoint::read(&cp).unwrap().done, 5);
+    drop(w);
+    assert_eq!(status(&out), "running");
+    let f = hdf5::File::open(&out).unwrap();
+    // Everything sent before the failed checkpoint was flushed.
+    assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);
+}
+
+#[test]
+fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
+    let _f = fixture();
+    let _s = serial();
+    let Some(fs) = Tmpfs::mount(8 << 20) else {
+        return;
+    };
+    // Long enough to use up what creating the file reserved.
+    const STEPS: u64 = 60;
+    let reference = reference(fs.path(), STEPS);
+    for swmr in [false, true] {
+        let out = fs.path().join(format!("o{swmr}.h5"));
+        let cp = fs.path().join(format!("o{swmr}.h5.checkpoint"));
+        let w = Writer::create_reserving(&out, &info(), swmr, 0).unwrap();
+        let mut rows = (0, 0);
+        feed(&w, &cp, 0, STEPS, &mut rows);
+        w.sync().unwrap();
+        fs.fill(0);
+        let e = w.finish(final_record(STEPS)).unwrap_err().to_string();
+        assert_one_line(&e);
+        assert!(
+            e.starts_with(&format!(
+                "{}: disk full: writing the final records needs ",
+                out.display()
+            )),
+            "{e}"
+        );
+        assert!(e.ends_with("(sweep 55)"), "{e}");
+        // Opens before and after space is freed (no h5clear needed, even for SWMR).
+        assert_eq!(status(&out), "running", "swmr {swmr}");
+        fs.unfill();
+        assert_eq!(status(&out), "running");
+        let f = hdf5::File::open(&out).unwrap();
+        assert!(!f.link_exists("final"));
+        assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);
+        drop(f);
+        let c = checkpoint::read(&cp).unwrap();
+        assert_eq!(c.done, 55);
+        // And the run finishes from its checkpoint, bitwise as without the fault.
+        let w = Writer::append(
+            &out,
+            &info(),
+            c.samples_written as usize,
+            c.frames_written as usize,
+            swmr,
+        )
+        .unwrap();
+        let mut rows = (c.samples_written, c.frames_written);
+        feed(&w, &cp, c.done + 1, STEPS, &mut rows);
+        w.finish(final_record(STEPS)).unwrap();
+        assert_eq!(status(&out), "complete");
+        assert_same_datasets(&reference, &out, "finished after a full disk");
+    }
+}
+
+#[test]
+fn full_disk_on_reopening_refuses_before_touching_the_file() {
+    let _f = fixture();
+    let _s = serial();
+    let Some(fs) = Tmpfs::mount(4 << 20) else {
+        return;
+    };
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, 7, &mut rows);
+    drop(w);
+    let before = std::fs::read(&out).unwrap();
+    fs.fill(0);
+    let e = Writer::append(&out, &info(), 6, 2, false)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert_one_line(&e);
+    assert!(
+        e.starts_with(&format!(
+            "{}: disk full: reopening the output needs",
+            out.display()
+        )),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before, "untouched");
+}
+
+#[test]
+fn a_directory_in_the_way_of_the_checkpoint_is_reported_at_the_first_write() {
+    let _f = fixture();
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.h5");
+    let cp = dir.path().join("o.h5.checkpoint");
+    std::fs::create_dir(&cp).unwrap();
+    std::fs::write(cp.join("keep"), "mine").unwrap();
+    let w = Writer::create(&out, &info(), false).unwrap();
+    w.sample(sample(0));
+    w.frame(frame(0));
+    let e = w.checkpoint_sync(cp_at(0, 1, 1), cp.clone()).unwrap_err();
+    assert_eq!(
+        e,
+        format!(
+            "{}: cannot write the checkpoint: a directory is in the way (Is a directory); \
+             no checkpoint was written",
+            cp.display()
+        )
+    );
+    assert_eq!(w.failure().as_deref(), Some(e.as_str()));
+    drop(w);
+    assert_eq!(std::fs::read_to_string(cp.join("keep")).unwrap(), "mine");
+    assert!(!checkpoint::tmp_path(&cp).exists());
+    assert_eq!(status(&out), "running");
+    let f = hdf5::File::open(&out).unwrap();
+    assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), (1, 1));
+}
+
+#[test]
+fn an_existing_file_is_never_replaced_by_create() {
+    let _f = fixture();
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.h5");
+    std::fs::write(&out, "precious").unwrap();
+    assert!(Writer::create(&out, &info(), false).is_err());
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "precious");
+}
+
+#[test]
+fn a_failed_hdf5_write_freezes_the_file_at_its_last_flush() {
+    let _f = fixture();
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.h5");
+    let cp = dir.path().join("o.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, 7, &mut rows);
+    w.sync().unwrap();
+    // More unflushed rows, then a record HDF5 refuses (a row of the wrong shape).
+    w.sample(sample(7));
+    let mut bad = sample(8);
+    bad.drift = vec![0.0; R - 1];
+    w.sample(bad);
+    let e = w.sync().unwrap_err();
+    assert_one_line(&e);
+    assert!(
+        e.starts_with(&format!("{}: writing a sample failed: ", out.display())),
+        "{e}"
+    );
+    assert!(e.ends_with("(sweep 5)"), "{e}");
+    drop(w);
+    // The file is as at its last flush: it opens, every dataset reads.
+    assert_eq!(status(&out), "running");
+    let f = hdf5::File::open(&out).unwrap();
+    let stored = vesica::io::h5::stored_rows(&f).unwrap();
+    drop(f);
+    // Frozen at the failure: the rows sent after the last flush never reached the
+    // disk (HDF5's close could not flush them half-way).
+    assert_eq!(stored, rows, "the last flushed rows");
+    let _ = datasets(&out);
+}

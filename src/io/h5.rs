@@ -13,6 +13,9 @@ pub struct Series {
     ds: Dataset,
     row: Vec<usize>,
     len: usize,
+    chunk_rows: usize,
+    /// Bytes of one row, uncompressed.
+    row_bytes: u64,
 }
 
 impl Series {
@@ -40,6 +43,8 @@ impl Series {
             ds,
             row: row.to_vec(),
             len: 0,
+            chunk_rows: chunk_rows.max(1),
+            row_bytes: (row.iter().product::<usize>() * T::type_descriptor().size()) as u64,
         })
     }
 
@@ -48,7 +53,19 @@ impl Series {
         let ds = group.dataset(name)?;
         let shape = ds.shape();
         let row = shape[1..].to_vec();
-        let mut s = Series { ds, row, len };
+        let chunk_rows = ds
+            .chunk()
+            .and_then(|c| c.first().copied())
+            .unwrap_or(1)
+            .max(1);
+        let row_bytes = (row.iter().product::<usize>() * ds.dtype()?.size()) as u64;
+        let mut s = Series {
+            ds,
+            row,
+            len,
+            chunk_rows,
+            row_bytes,
+        };
         s.resize(len)?;
         Ok(s)
     }
@@ -75,6 +92,20 @@ impl Series {
 
     pub fn len(&self) -> usize {
         self.len
+    }
+
+    /// The most bytes of file the next `push` can make HDF5 allocate: a whole chunk
+    /// when it starts one (a compressed one-row chunk may grow a little), else none.
+    pub fn next_push_bytes(&self) -> u64 {
+        if !self.len.is_multiple_of(self.chunk_rows) {
+            return 0;
+        }
+        let raw = self.chunk_rows as u64 * self.row_bytes;
+        if self.chunk_rows == 1 {
+            raw + raw / 64 + 1024
+        } else {
+            raw
+        }
     }
 
     pub fn is_empty(&self) -> bool {

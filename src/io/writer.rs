@@ -1,15 +1,34 @@
 //! The HDF5 writer: it owns the file on its own thread and takes records through a
 //! channel, so the samplers never wait on disk. The layout is documented in
 //! docs/format.md.
+//!
+//! Failures. The first failure (disk full, permission, a directory in the way, ...) is
+//! kept in a slot the driver polls after each block ([`Writer::failure`]), as one line
+//! naming the file, the cause and the last good checkpoint; [`Writer::sync`] and
+//! [`Writer::checkpoint_sync`] wait until everything sent so far is on disk, for the
+//! first records (sweep 0). After a failure nothing more is written to the output.
+//!
+//! A full disk never leaves an unreadable file: before each record the writer reserves
+//! (fallocate, FALLOC_FL_KEEP_SIZE) the most disk HDF5 can use for it and for the
+//! records not yet flushed, so a full disk is found before a write that could leave the
+//! file half-updated; the file is then flushed (into space already reserved) and closed
+//! normally, as its last consistent state, with status "running" and the last
+//! checkpoint intact for `vesica resume`. The final records are reserved whole before
+//! the first of them is written. If an HDF5 write fails anyway (a file system without
+//! fallocate, an I/O error), the file descriptor is frozen read-only at once, so that
+//! HDF5 cannot write half its metadata cache on close: the file stays as it was at its
+//! last flush, like after a kill.
 
+use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::{bounded, Sender};
 
 use super::checkpoint::{self, Checkpoint};
+use super::fault::{self, describe_h5, describe_io, human_bytes};
 use super::h5::{attr, attr_str, attr_vec, write_array, Series};
 use crate::mesh::Mesh;
 use crate::model::Energies;
@@ -90,34 +109,87 @@ enum Record {
     Checkpoint(Box<Checkpoint>, PathBuf),
     /// Mark the file interrupted (a checkpoint was written before).
     Interrupted,
+    /// Flush, then answer: everything sent before is on disk, or has failed.
+    Sync(Sender<()>),
+}
+
+/// The first failure, shared by the writer thread and the driver.
+#[derive(Default)]
+struct Shared {
+    failure: Mutex<Option<String>>,
 }
 
 pub struct Writer {
     tx: Option<Sender<Record>>,
-    handle: Option<JoinHandle<hdf5::Result<()>>>,
+    handle: Option<JoinHandle<()>>,
+    shared: Arc<Shared>,
     pub path: PathBuf,
 }
 
+/// Disk HDF5 may use for a flush beyond the rows themselves (B-tree nodes, object
+/// header continuations, the superblock), and for one record's metadata.
+const FLUSH_SLACK: u64 = 256 * 1024;
+const RECORD_SLACK: u64 = 16 * 1024;
+
 impl Writer {
     /// Creates the file (header, mesh, empty series) before returning, so that a bad
-    /// path fails at once; later records are written on the writer thread.
+    /// path or a full disk fails at once (and leaves no file); later records are
+    /// written on the writer thread. Never replaces an existing file.
     /// With `swmr`, the file uses the HDF5 1.10 format and single-writer/multiple-reader
     /// mode, so h5py can read it while it grows (`h5py.File(path, "r", swmr=True)`).
     pub fn create(path: &Path, info: &RunInfo, swmr: bool) -> hdf5::Result<Writer> {
+        Self::create_reserving(path, info, swmr, default_reserve(info))
+    }
+
+    /// [`Writer::create`] keeping `reserve` bytes of disk reserved ahead of the file's
+    /// end (besides what each record needs); `create` uses [`default_reserve`]. A small
+    /// reserve makes a full disk show sooner (tests use 0).
+    pub fn create_reserving(
+        path: &Path,
+        info: &RunInfo,
+        swmr: bool,
+        reserve: u64,
+    ) -> hdf5::Result<Writer> {
+        let window = reserve;
+        let start = header_bytes(info);
+        if let Some(free) = fault::free_bytes(path) {
+            if free < start + FLUSH_SLACK + window {
+                return Err(hdf5::Error::from(format!(
+                    "{}: disk full: creating the output needs {}, {} free",
+                    path.display(),
+                    human_bytes(start + FLUSH_SLACK + window),
+                    human_bytes(free)
+                )));
+            }
+        }
         let file = if swmr {
             hdf5::File::with_options()
                 .with_fapl(|p| p.libver_v110())
-                .create(path)?
+                .create_excl(path)
         } else {
-            hdf5::File::create(path)?
-        };
-        write_header(&file, info)?;
-        let state = FileState::new(file, info, None, swmr)?;
-        Ok(Self::spawn(state, path))
+            hdf5::File::create_excl(path)
+        }
+        .map_err(|e| h5_fail(path, "cannot create the output", &e))?;
+        let made = (|| -> Result<FileState, String> {
+            let mut space = Space::open(path, window)?;
+            space.ensure(start, "creating the output")?;
+            write_header(&file, info).map_err(|e| h5_fail_msg(path, "writing the header", &e))?;
+            FileState::new(file, info, None, swmr, space)
+                .map_err(|e| h5_fail_msg(path, "creating the series", &e))
+        })();
+        match made {
+            Ok(state) => Ok(Self::spawn(state, path)),
+            Err(m) => {
+                // Created here a moment ago: leave nothing behind.
+                let _ = std::fs::remove_file(path);
+                Err(hdf5::Error::from(m))
+            }
+        }
     }
 
     /// Reopens a run's file to continue it, cutting /samples and /frames back to the
-    /// rows a checkpoint accounts for.
+    /// rows a checkpoint accounts for. Checks the disk space first: a full disk is
+    /// refused before the file is touched.
     pub fn append(
         path: &Path,
         info: &RunInfo,
@@ -125,6 +197,11 @@ impl Writer {
         frames: usize,
         swmr: bool,
     ) -> hdf5::Result<Writer> {
+        let window = default_reserve(info);
+        let mut space = Space::open(path, window).map_err(hdf5::Error::from)?;
+        space
+            .ensure(FLUSH_SLACK, "reopening the output")
+            .map_err(hdf5::Error::from)?;
         let file = if swmr {
             hdf5::File::with_options()
                 .with_fapl(|p| p.libver_v110())
@@ -138,31 +215,89 @@ impl Writer {
             }
         }
         attr_str(&file, "status", "running")?;
-        let state = FileState::new(file, info, Some((samples, frames)), swmr)?;
+        let state = FileState::new(file, info, Some((samples, frames)), swmr, space)?;
         Ok(Self::spawn(state, path))
     }
 
     fn spawn(state: FileState, path: &Path) -> Writer {
         let (tx, rx) = bounded::<Record>(256);
+        let shared = Arc::new(Shared::default());
+        let sh = shared.clone();
         let handle = std::thread::Builder::new()
             .name("vesica-hdf5".into())
             .spawn(move || {
                 let mut state = state;
-                let mut result = Ok(());
+                let mut failed = false;
                 for rec in rx {
+                    if let Record::Sync(reply) = rec {
+                        if !failed {
+                            if let Err(f) = state.flush() {
+                                failed = true;
+                                state.fail(f, &sh);
+                            }
+                        }
+                        let _ = reply.send(());
+                        continue;
+                    }
                     // After a failure keep draining so the samplers never block.
-                    if result.is_ok() {
-                        result = state.write(rec);
+                    if failed {
+                        continue;
+                    }
+                    if let Err(f) = state.write(rec) {
+                        failed = true;
+                        state.fail(f, &sh);
                     }
                 }
-                result.and_then(|_| state.flush())
+                if !failed {
+                    if let Err(f) = state.close() {
+                        state.fail(f, &sh);
+                    }
+                }
             })
             .expect("spawn the HDF5 writer thread");
         Writer {
             tx: Some(tx),
             handle: Some(handle),
+            shared,
             path: path.to_path_buf(),
         }
+    }
+
+    /// The first failure so far, one line: the file, the cause (disk full, permission
+    /// denied, a directory in the way, ...) and the last good checkpoint. Poll it after
+    /// each block; once set, nothing more is written and the run should stop (exit 1).
+    pub fn failure(&self) -> Option<String> {
+        self.shared
+            .failure
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// Waits until every record sent so far is written and flushed (or has failed):
+    /// Err is the failure, as [`Writer::failure`].
+    pub fn sync(&self) -> Result<(), String> {
+        let (reply, done) = bounded(1);
+        if let Some(tx) = &self.tx {
+            if tx.send(Record::Sync(reply)).is_ok() {
+                let _ = done.recv();
+            }
+        }
+        match self.failure() {
+            Some(f) => Err(f),
+            None if self.tx.is_none() => {
+                Err(format!("{}: the output is closed", self.path.display()))
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// Writes a checkpoint (after flushing the file) and waits until it is on disk: for
+    /// the first one, at sweep 0, so a bad checkpoint path or a full disk is reported
+    /// before any sampling.
+    pub fn checkpoint_sync(&self, cp: Checkpoint, path: PathBuf) -> Result<(), String> {
+        self.checkpoint(cp, path);
+        self.sync()
     }
 
     pub fn checkpoint(&self, cp: Checkpoint, path: PathBuf) {
@@ -183,16 +318,31 @@ impl Writer {
         self.send(Record::Frame(f));
     }
 
+    /// Writes the final records and closes the file. On Err the file holds the run as
+    /// at its last flush (status not "complete") and the last checkpoint is untouched.
     pub fn finish(mut self, f: Final) -> hdf5::Result<()> {
         self.send(Record::Final(Box::new(f)));
         self.close()
     }
 
-    /// Closes the file without a final record (status stays "running").
+    /// Closes the file without a final record (status stays "running"). Err is the
+    /// first failure, as [`Writer::failure`].
     pub fn close(&mut self) -> hdf5::Result<()> {
         drop(self.tx.take());
-        match self.handle.take() {
-            Some(h) => h.join().expect("the HDF5 writer thread panicked"),
+        if let Some(h) = self.handle.take() {
+            if h.join().is_err() {
+                let mut slot = self
+                    .shared
+                    .failure
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner());
+                slot.get_or_insert_with(|| {
+                    format!("{}: the HDF5 writer thread panicked", self.path.display())
+                });
+            }
+        }
+        match self.failure() {
+            Some(f) => Err(hdf5::Error::from(f)),
             None => Ok(()),
         }
     }
@@ -211,8 +361,135 @@ impl Drop for Writer {
     }
 }
 
+/// Why a record was not written.
+enum Fail {
+    /// Nothing of this record reached the HDF5 file (the disk space was refused before,
+    /// or the checkpoint file failed after a successful flush): the file can be flushed
+    /// and closed normally.
+    Clean(String),
+    /// An HDF5 call failed: its library state may not match the disk any more.
+    Dirty(String),
+}
+
+fn h5_fail_msg(path: &Path, what: &str, e: &hdf5::Error) -> String {
+    format!("{}: {what}: {}", path.display(), describe_h5(e, path))
+}
+
+fn h5_fail(path: &Path, what: &str, e: &hdf5::Error) -> hdf5::Error {
+    hdf5::Error::from(h5_fail_msg(path, what, e))
+}
+
+/// Disk reserved ahead of the output's end for what HDF5 has still to write.
+struct Space {
+    /// The output, opened read-write for fallocate and fstat only (never written).
+    fd: File,
+    path: PathBuf,
+    /// The end of the reservation.
+    reserved_to: u64,
+    /// How much to reserve at a time.
+    window: u64,
+    /// The most disk that the records since the last flush can still take.
+    pending: u64,
+}
+
+impl Space {
+    fn open(path: &Path, window: u64) -> Result<Space, String> {
+        let fd = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)
+            .map_err(|e| format!("{}: cannot open: {}", path.display(), describe_io(&e)))?;
+        Ok(Space {
+            fd,
+            path: path.to_path_buf(),
+            reserved_to: 0,
+            window,
+            pending: 0,
+        })
+    }
+
+    /// Makes sure `more` bytes (and all still pending) can be written and flushed; Err
+    /// (disk full, one line) before anything is written otherwise.
+    fn ensure(&mut self, more: u64, what: &str) -> Result<(), String> {
+        let size = self
+            .fd
+            .metadata()
+            .map_err(|e| format!("{}: {}", self.path.display(), describe_io(&e)))?
+            .len();
+        let need = self.pending + more + FLUSH_SLACK;
+        if self.reserved_to < size + need {
+            let full = |e: &std::io::Error| {
+                let free = fault::free_bytes(&self.path).unwrap_or(0);
+                if e.raw_os_error() == Some(libc::ENOSPC) || e.raw_os_error() == Some(libc::EDQUOT)
+                {
+                    format!(
+                        "{}: disk full: {what} needs {}, {} free",
+                        self.path.display(),
+                        human_bytes(need),
+                        human_bytes(free)
+                    )
+                } else {
+                    format!(
+                        "{}: cannot reserve disk space: {}",
+                        self.path.display(),
+                        describe_io(e)
+                    )
+                }
+            };
+            let len = need.max(self.window);
+            match fault::reserve(&self.fd, &self.path, size, len) {
+                Ok(_) => self.reserved_to = size + len,
+                Err(_) if len > need => {
+                    // Not a whole window: enough for this record will do.
+                    fault::reserve(&self.fd, &self.path, size, need).map_err(|e| full(&e))?;
+                    self.reserved_to = size + need;
+                }
+                Err(e) => return Err(full(&e)),
+            }
+        }
+        self.pending += more;
+        Ok(())
+    }
+
+    fn flushed(&mut self) {
+        self.pending = 0;
+    }
+
+    /// Gives back what is reserved past the end (after the HDF5 file is closed).
+    fn release(&self) {
+        let size = self.fd.metadata().map(|m| m.len()).unwrap_or(0);
+        fault::unreserve(
+            &self.fd,
+            self.reserved_to.saturating_sub(size).max(self.window),
+        );
+    }
+}
+
+/// The most disk one frame and one round of samples can take, twice, and a margin:
+/// what the writer keeps reserved ahead of the file's end.
+pub fn default_reserve(info: &RunInfo) -> u64 {
+    let (r, n) = (info.slots as u64, info.mesh.n_vertices() as u64);
+    let frame = r * n * 25 + r * n * 25 / 64 + 4096;
+    let series = info.terms.len() as u64 + 1 + 5;
+    let samples = 64 * (series * r * 8 + 8);
+    2 * (frame + samples) + (1 << 20)
+}
+
+/// Header attributes and /mesh, with a margin.
+fn header_bytes(info: &RunInfo) -> u64 {
+    let m = &info.mesh;
+    let n = m.n_vertices() as u64;
+    (m.triangles.len() as u64) * 12
+        + (m.edges.len() as u64) * 8
+        + n * 24
+        + n * 4
+        + info.scene_toml.len() as u64 * 2
+        + 64 * 1024
+}
+
 struct FileState {
-    /// None only for the moment of reopening a SWMR file for its final records.
+    /// None after the file is closed (and only for a moment while a SWMR file is
+    /// reopened for its final records).
     file: Option<hdf5::File>,
     path: PathBuf,
     swmr: bool,
@@ -222,6 +499,9 @@ struct FileState {
     /// The growing datasets (closed before a SWMR file is reopened).
     rows: Option<Rows>,
     last_flush: Instant,
+    space: Space,
+    /// The last checkpoint that reached the disk: (path, sweeps done).
+    last_checkpoint: Option<(PathBuf, u64)>,
 }
 
 struct Rows {
@@ -235,6 +515,26 @@ struct Rows {
     frame_step: Series,
     frame_positions: Series,
     frame_types: Series,
+}
+
+impl Rows {
+    fn sample_bytes(&self) -> u64 {
+        let mut b = self.step.next_push_bytes()
+            + self.temperature.next_push_bytes()
+            + self.acc_disp.next_push_bytes()
+            + self.drift.next_push_bytes()
+            + self.replica.next_push_bytes();
+        b += self.energy.iter().map(|s| s.next_push_bytes()).sum::<u64>();
+        b += self.acc_swap.as_ref().map_or(0, |s| s.next_push_bytes());
+        b + RECORD_SLACK
+    }
+
+    fn frame_bytes(&self) -> u64 {
+        self.frame_step.next_push_bytes()
+            + self.frame_positions.next_push_bytes()
+            + self.frame_types.next_push_bytes()
+            + RECORD_SLACK
+    }
 }
 
 /// Root attributes and /mesh: written once, when the file is created.
@@ -297,6 +597,7 @@ impl FileState {
         info: &RunInfo,
         resume: Option<(usize, usize)>,
         swmr: bool,
+        space: Space,
     ) -> hdf5::Result<FileState> {
         let (n, r) = (info.mesh.n_vertices(), info.slots);
         let group = |name: &str| -> hdf5::Result<hdf5::Group> {
@@ -362,34 +663,117 @@ impl FileState {
             terms: info.terms.clone(),
             rows: Some(rows_),
             last_flush: Instant::now(),
+            space,
+            last_checkpoint: None,
         })
     }
 
-    fn file(&self) -> &hdf5::File {
-        self.file.as_ref().expect("the output file is open")
+    fn file(&self) -> Result<&hdf5::File, Fail> {
+        self.file
+            .as_ref()
+            .ok_or_else(|| Fail::Dirty(format!("{}: the output is closed", self.path.display())))
     }
 
-    fn flush(&self) -> hdf5::Result<()> {
-        self.file().flush()
+    fn h5(&self, what: &str) -> impl Fn(hdf5::Error) -> Fail + '_ {
+        let what = what.to_string();
+        move |e| {
+            Fail::Dirty(h5_fail_msg(
+                &self.path,
+                &format!("writing {what} failed"),
+                &e,
+            ))
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), Fail> {
+        self.file()?.flush().map_err(self.h5("a flush"))?;
+        self.space.flushed();
+        self.last_flush = Instant::now();
+        Ok(())
+    }
+
+    /// Records the failure (one line, with the last good checkpoint) and closes the
+    /// file: normally if nothing of the failed record reached HDF5 (the flush goes into
+    /// space reserved before), frozen read-only otherwise, so that nothing half-written
+    /// follows the last flush.
+    fn fail(&mut self, f: Fail, shared: &Shared) {
+        let (msg, clean) = match f {
+            Fail::Clean(m) => (m, true),
+            Fail::Dirty(m) => (m, false),
+        };
+        let tail = match &self.last_checkpoint {
+            Some((p, done)) => format!(
+                "; the last good checkpoint is {} (sweep {done})",
+                p.display()
+            ),
+            None => "; no checkpoint was written".to_string(),
+        };
+        let line = fault::one_line(&format!("{msg}{tail}"));
+        shared
+            .failure
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .get_or_insert(line);
+        if clean && self.flush().is_ok() {
+            let _ = self.close_file();
+        } else {
+            self.freeze();
+        }
+    }
+
+    /// Points HDF5's file descriptor away from the file, then closes: what HDF5 still
+    /// writes (its metadata cache, flushed on close) never lands half-way on disk.
+    fn freeze(&mut self) {
+        if let Some(file) = &self.file {
+            freeze_fd(file);
+        }
+        self.rows = None;
+        if let Some(f) = self.file.take() {
+            let _ = f.close();
+        }
+        self.space.release();
+    }
+
+    /// Closes the file normally (after the last flush) and gives back reserved space.
+    fn close_file(&mut self) -> Result<(), Fail> {
+        self.rows = None;
+        let r = match self.file.take() {
+            Some(f) => f.close().map_err(self.h5("the file's close")),
+            None => Ok(()),
+        };
+        self.space.release();
+        r
+    }
+
+    /// The end of a run without failures: flush and close.
+    fn close(&mut self) -> Result<(), Fail> {
+        if self.file.is_some() {
+            self.flush()?;
+        }
+        self.close_file()
     }
 
     /// A SWMR writer may not add objects or change attributes: close every handle and
     /// reopen the file normally for the final records.
-    fn leave_swmr(&mut self) -> hdf5::Result<()> {
+    fn leave_swmr(&mut self) -> Result<(), Fail> {
         if !self.swmr {
             return Ok(());
         }
         self.flush()?;
         self.rows = None;
-        self.file = None;
+        if let Some(f) = self.file.take() {
+            f.close().map_err(self.h5("the file's close"))?;
+        }
         self.file = Some(
             hdf5::File::with_options()
                 .with_fapl(|p| p.libver_v110())
-                .open_rw(&self.path)?,
+                .open_rw(&self.path)
+                .map_err(self.h5("the reopened file"))?,
         );
         self.swmr = false;
         Ok(())
     }
+
     fn term_values(&self, e: &[Energies]) -> Vec<Vec<f64>> {
         let mut rows: Vec<Vec<f64>> = self
             .terms
@@ -398,7 +782,7 @@ impl FileState {
                 let k = crate::model::TERM_NAMES
                     .iter()
                     .position(|n| n == t)
-                    .unwrap();
+                    .unwrap_or(0);
                 e.iter().map(|x| x.values()[k]).collect()
             })
             .collect();
@@ -406,62 +790,112 @@ impl FileState {
         rows
     }
 
-    fn write(&mut self, rec: Record) -> hdf5::Result<()> {
+    fn rows(&mut self) -> Result<&mut Rows, Fail> {
+        let p = self.path.clone();
+        self.rows
+            .as_mut()
+            .ok_or_else(|| Fail::Dirty(format!("{}: a record after the final ones", p.display())))
+    }
+
+    /// Reserves what a record needs; Clean failure (nothing written) if the disk is full.
+    fn ensure(&mut self, bytes: u64, what: &str) -> Result<(), Fail> {
+        self.space.ensure(bytes, what).map_err(Fail::Clean)
+    }
+
+    fn write(&mut self, rec: Record) -> Result<(), Fail> {
         match rec {
             Record::Sample(s) => {
+                let need = self.rows()?.sample_bytes();
+                self.ensure(need, "writing the next sample")?;
                 let values = self.term_values(&s.energies);
-                let rows = self.rows.as_mut().expect("series are open while sampling");
-                rows.step.push(&[s.step as i64])?;
-                rows.temperature.push(&s.temperature)?;
+                let path = self.path.clone();
+                let bad = |e| Fail::Dirty(h5_fail_msg(&path, "writing a sample failed", &e));
+                let rows = self.rows()?;
+                rows.step.push(&[s.step as i64]).map_err(bad)?;
+                rows.temperature.push(&s.temperature).map_err(bad)?;
                 for (series, row) in rows.energy.iter_mut().zip(&values) {
-                    series.push(row)?;
+                    series.push(row).map_err(bad)?;
                 }
-                rows.acc_disp.push(&s.acceptance_displacement)?;
+                rows.acc_disp
+                    .push(&s.acceptance_displacement)
+                    .map_err(bad)?;
                 if let Some(a) = &mut rows.acc_swap {
-                    a.push(&s.acceptance_swap)?;
+                    a.push(&s.acceptance_swap).map_err(bad)?;
                 }
-                rows.drift.push(&s.drift)?;
-                rows.replica.push(&s.replica)?;
+                rows.drift.push(&s.drift).map_err(bad)?;
+                rows.replica.push(&s.replica).map_err(bad)?;
                 if self.last_flush.elapsed() > Duration::from_secs(2) {
                     self.flush()?;
-                    self.last_flush = Instant::now();
                 }
             }
             Record::Frame(f) => {
-                let rows = self.rows.as_mut().expect("series are open while sampling");
-                rows.frame_step.push(&[f.step as i64])?;
-                rows.frame_positions.push(&f.positions)?;
-                rows.frame_types.push(&f.types)?;
+                let need = self.rows()?.frame_bytes();
+                self.ensure(need, "writing the next frame")?;
+                let path = self.path.clone();
+                let bad = |e| Fail::Dirty(h5_fail_msg(&path, "writing a frame failed", &e));
+                let rows = self.rows()?;
+                rows.frame_step.push(&[f.step as i64]).map_err(bad)?;
+                rows.frame_positions.push(&f.positions).map_err(bad)?;
+                rows.frame_types.push(&f.types).map_err(bad)?;
                 self.flush()?;
-                self.last_flush = Instant::now();
             }
             Record::Final(f) => self.write_final(&f)?,
             Record::Checkpoint(cp, path) => {
                 self.flush()?;
-                self.last_flush = Instant::now();
                 checkpoint::write_atomic(&path, &cp).map_err(|e| {
-                    hdf5::Error::from(format!("checkpoint {}: {e}", path.display()))
+                    Fail::Clean(format!(
+                        "{}: cannot write the checkpoint: {}",
+                        path.display(),
+                        describe_io(&e)
+                    ))
                 })?;
+                self.last_checkpoint = Some((path, cp.done));
             }
             Record::Interrupted => {
+                self.ensure(RECORD_SLACK, "marking the output interrupted")?;
                 self.leave_swmr()?;
-                attr_str(self.file(), "status", "interrupted")?;
+                attr_str(self.file()?, "status", "interrupted").map_err(self.h5("the status"))?;
                 self.flush()?;
             }
+            Record::Sync(_) => unreachable!("answered by the writer loop"),
         }
         Ok(())
     }
 
-    fn write_final(&mut self, f: &Final) -> hdf5::Result<()> {
+    /// The disk the final records can take, with a margin per object.
+    fn final_bytes(&self, f: &Final) -> u64 {
+        let (r, n) = (self.slots as u64, self.n as u64);
+        let terms = self.terms.len() as u64 + 1;
+        let mut b = r * n * 25 + r * 8 * (terms + 3);
+        let mut objects = 8 + terms;
+        if f.quench.is_some() {
+            b += r * 8 * (terms + 3);
+            objects += 5 + terms;
+        }
+        if let Some(x) = &f.exchange {
+            b += (3 * x.attempts.len() as u64 + 3 * r) * 8;
+            objects += 10;
+        }
+        b + objects * 16 * 1024
+    }
+
+    fn write_final(&mut self, f: &Final) -> Result<(), Fail> {
+        // The last consistent state on disk first; then all the final records' space at
+        // once, so that a full disk stops them before the first is written.
+        self.flush()?;
+        let need = self.final_bytes(f);
+        self.ensure(need, "writing the final records")?;
         self.leave_swmr()?;
         let (r, n) = (self.slots, self.n);
-        let g = self.file().create_group("final")?;
-        write_array(&g, "positions", &[r, n, 3], &f.positions)?;
-        write_array(&g, "types", &[r, n], &f.types)?;
-        write_array(&g, "temperature", &[r], &f.temperature)?;
-        write_array(&g, "replica", &[r], &f.replica)?;
-        attr(&g, "step", f.step as i64)?;
-        let ge = g.create_group("energy")?;
+        let e = self.h5("the final records");
+        let file = self.file()?;
+        let g = file.create_group("final").map_err(&e)?;
+        write_array(&g, "positions", &[r, n, 3], &f.positions).map_err(&e)?;
+        write_array(&g, "types", &[r, n], &f.types).map_err(&e)?;
+        write_array(&g, "temperature", &[r], &f.temperature).map_err(&e)?;
+        write_array(&g, "replica", &[r], &f.replica).map_err(&e)?;
+        attr(&g, "step", f.step as i64).map_err(&e)?;
+        let ge = g.create_group("energy").map_err(&e)?;
         let rows = self.term_values(&f.energies);
         for (name, row) in self
             .terms
@@ -469,60 +903,112 @@ impl FileState {
             .chain(std::iter::once(&"total"))
             .zip(&rows)
         {
-            write_array(&ge, name, &[r], row)?;
+            write_array(&ge, name, &[r], row).map_err(&e)?;
         }
         if let Some(q) = &f.quench {
-            let gq = self.file().create_group("quench")?;
+            let gq = file.create_group("quench").map_err(&e)?;
             let before: Vec<Energies> = q.iter().map(|x| x.energy_before).collect();
-            let gb = gq.create_group("energy_before")?;
+            let gb = gq.create_group("energy_before").map_err(&e)?;
             for (name, row) in self
                 .terms
                 .iter()
                 .chain(std::iter::once(&"total"))
                 .zip(&self.term_values(&before))
             {
-                write_array(&gb, name, &[r], row)?;
+                write_array(&gb, name, &[r], row).map_err(&e)?;
             }
             write_array(
                 &gq,
                 "max_force",
                 &[r],
                 &q.iter().map(|x| x.max_force).collect::<Vec<_>>(),
-            )?;
+            )
+            .map_err(&e)?;
             write_array(
                 &gq,
                 "iterations",
                 &[r],
                 &q.iter().map(|x| x.iterations as i64).collect::<Vec<_>>(),
-            )?;
+            )
+            .map_err(&e)?;
             write_array(
                 &gq,
                 "converged",
                 &[r],
                 &q.iter().map(|x| x.converged as u8).collect::<Vec<_>>(),
-            )?;
+            )
+            .map_err(&e)?;
         }
         if let Some(x) = &f.exchange {
-            let gx = self.file().create_group("exchange")?;
+            let gx = file.create_group("exchange").map_err(&e)?;
             let to_i64 = |v: &[u64]| v.iter().map(|&a| a as i64).collect::<Vec<_>>();
             let pairs = x.attempts.len();
-            write_array(&gx, "attempts", &[pairs], &to_i64(&x.attempts))?;
-            write_array(&gx, "accepts", &[pairs], &to_i64(&x.accepts))?;
-            write_array(&gx, "acceptance", &[pairs], &x.acceptance())?;
-            write_array(&gx, "round_trips", &[r], &to_i64(&x.round_trips))?;
-            write_array(&gx, "up_fraction", &[r], &x.up_fraction())?;
-            write_array(&gx, "ladder", &[r], &f.ladder)?;
-            attr(&gx, "rounds", x.rounds as i64)?;
-            attr(&gx, "exchange_every", f.exchange_every as i64)?;
+            write_array(&gx, "attempts", &[pairs], &to_i64(&x.attempts)).map_err(&e)?;
+            write_array(&gx, "accepts", &[pairs], &to_i64(&x.accepts)).map_err(&e)?;
+            write_array(&gx, "acceptance", &[pairs], &x.acceptance()).map_err(&e)?;
+            write_array(&gx, "round_trips", &[r], &to_i64(&x.round_trips)).map_err(&e)?;
+            write_array(&gx, "up_fraction", &[r], &x.up_fraction()).map_err(&e)?;
+            write_array(&gx, "ladder", &[r], &f.ladder).map_err(&e)?;
+            attr(&gx, "rounds", x.rounds as i64).map_err(&e)?;
+            attr(&gx, "exchange_every", f.exchange_every as i64).map_err(&e)?;
             attr(
                 &gx,
                 "mean_round_trip_sweeps",
                 x.mean_round_trip_rounds() * f.exchange_every as f64,
-            )?;
+            )
+            .map_err(&e)?;
         }
-        attr(self.file(), "wall_seconds", f.wall_seconds)?;
-        attr(self.file(), "threads", f.threads as i64)?;
-        attr_str(self.file(), "status", "complete")?;
+        drop(e);
+        // The records on disk before the status says so.
+        self.flush()?;
+        let e = self.h5("the final status");
+        let file = self.file()?;
+        attr(file, "wall_seconds", f.wall_seconds).map_err(&e)?;
+        attr(file, "threads", f.threads as i64).map_err(&e)?;
+        attr_str(file, "status", "complete").map_err(&e)?;
+        drop(e);
         self.flush()
     }
+}
+
+/// See [`FileState::freeze`]: HDF5's descriptor is replaced by one of an anonymous
+/// in-memory file, so that whatever HDF5 still writes (its caches, flushed on close)
+/// lands there and the close succeeds, leaving the library's state clean and the real
+/// file untouched. The real file's descriptor (and HDF5's lock on it) is closed.
+fn freeze_fd(file: &hdf5::File) {
+    let id = file.id();
+    let mut handle: *mut std::ffi::c_void = std::ptr::null_mut();
+    // SAFETY: a valid file id; HDF5 writes a pointer to the sec2 driver's int fd.
+    let rc = hdf5::sync::sync(|| unsafe {
+        hdf5_sys::h5f::H5Fget_vfd_handle(id, hdf5_sys::h5p::H5P_DEFAULT, &mut handle)
+    });
+    if rc < 0 || handle.is_null() {
+        return;
+    }
+    // SAFETY: the sec2 (default) driver's handle is a pointer to its int descriptor.
+    let fd = unsafe { *(handle as *const libc::c_int) };
+    let sink = sink_fd();
+    if sink >= 0 {
+        // SAFETY: both descriptors are open; dup2 replaces fd atomically.
+        unsafe {
+            libc::dup2(sink, fd);
+            libc::close(sink);
+        }
+    }
+}
+
+#[cfg(target_os = "linux")]
+fn sink_fd() -> libc::c_int {
+    // SAFETY: a NUL-terminated name; returns a new descriptor or -1.
+    unsafe { libc::memfd_create(c"vesica-frozen".as_ptr(), libc::MFD_CLOEXEC) }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn sink_fd() -> libc::c_int {
+    use std::os::fd::IntoRawFd;
+    std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open("/dev/null")
+        .map_or(-1, |f| f.into_raw_fd())
 }
