@@ -836,6 +836,19 @@ fn status(path: &Path) -> String {
     vesica::io::h5::read_attr_str(&f, "status").unwrap()
 }
 
+/// The disk reserved ahead of the file was given back when it closed.
+fn assert_no_reserve_left(path: &Path) {
+    use std::os::unix::fs::MetadataExt;
+    let m = std::fs::metadata(path).unwrap();
+    assert!(
+        m.blocks() * 512 <= m.len() + 64 * 1024,
+        "{}: {} bytes allocated for {} bytes",
+        path.display(),
+        m.blocks() * 512,
+        m.len()
+    );
+}
+
 fn assert_one_line(e: &str) {
     assert!(!e.contains('\n') && e.len() < 400, "one short line: {e}");
 }
@@ -848,6 +861,7 @@ fn reference(dir: &Path, steps: u64) -> PathBuf {
     let mut rows = (0, 0);
     feed(&w, &cp, 0, steps, &mut rows);
     w.finish(final_record(steps)).unwrap();
+    assert_no_reserve_left(&out);
     out
 }
 
@@ -935,6 +949,7 @@ fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
     assert_eq!(w.sync().unwrap_err(), e);
     let e2 = w.finish(final_record(40)).unwrap_err().to_string();
     assert_eq!(e2, e);
+    assert_no_reserve_left(&out);
     // The file opens (even before space is freed), as its last flushed state.
     assert_eq!(status(&out), "running");
     let f = hdf5::File::open(&out).unwrap();
@@ -1030,6 +1045,7 @@ fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
         fs.fill(0);
         let e = w.finish(final_record(STEPS)).unwrap_err().to_string();
         assert_one_line(&e);
+        assert_no_reserve_left(&out);
         assert!(
             e.starts_with(&format!(
                 "{}: disk full: writing the final records needs ",
@@ -1118,6 +1134,7 @@ fn a_directory_in_the_way_of_the_checkpoint_is_reported_at_the_first_write() {
     );
     assert_eq!(w.failure().as_deref(), Some(e.as_str()));
     drop(w);
+    assert_no_reserve_left(&out);
     assert_eq!(std::fs::read_to_string(cp.join("keep")).unwrap(), "mine");
     assert!(!checkpoint::tmp_path(&cp).exists());
     assert_eq!(status(&out), "running");
@@ -1165,6 +1182,7 @@ fn a_failed_hdf5_write_freezes_the_file_at_its_last_flush() {
     let f = hdf5::File::open(&out).unwrap();
     let stored = vesica::io::h5::stored_rows(&f).unwrap();
     drop(f);
+    assert_no_reserve_left(&out);
     // Frozen at the failure: the rows sent after the last flush never reached the
     // disk (HDF5's close could not flush them half-way).
     assert_eq!(stored, rows, "the last flushed rows");

@@ -159,25 +159,26 @@ pub fn reserve(file: &File, path: &Path, from: u64, len: u64) -> io::Result<Rese
     }
 }
 
-/// Gives back blocks reserved past the end of `file` (punching a hole beyond its size;
-/// a no-op where that is not supported).
+/// Gives back blocks reserved past the end of `file`: a hole punched beyond its size
+/// (tmpfs, XFS) and a truncation to its own size (ext4 keeps blocks past the end until
+/// a truncation; the contents are unchanged). Call only when nothing else writes it.
 pub fn unreserve(file: &File, len: u64) {
+    let Ok(m) = file.metadata() else { return };
     #[cfg(target_os = "linux")]
     {
         use std::os::fd::AsRawFd;
-        if let Ok(m) = file.metadata() {
-            // SAFETY: fd open for the lifetime of `file`.
-            unsafe {
-                libc::fallocate(
-                    file.as_raw_fd(),
-                    libc::FALLOC_FL_KEEP_SIZE | libc::FALLOC_FL_PUNCH_HOLE,
-                    m.len() as libc::off_t,
-                    len.max(1) as libc::off_t,
-                )
-            };
-        }
+        // SAFETY: fd open for the lifetime of `file`.
+        unsafe {
+            libc::fallocate(
+                file.as_raw_fd(),
+                libc::FALLOC_FL_KEEP_SIZE | libc::FALLOC_FL_PUNCH_HOLE,
+                m.len() as libc::off_t,
+                len.max(1) as libc::off_t,
+            )
+        };
     }
-    let _ = (file, len);
+    let _ = len;
+    let _ = file.set_len(m.len());
 }
 
 #[cfg(test)]
