@@ -1140,6 +1140,16 @@ fn a_directory_in_the_way_of_the_checkpoint_is_reported_at_the_first_write() {
     assert_eq!(status(&out), "running");
     let f = hdf5::File::open(&out).unwrap();
     assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), (1, 1));
+    drop(f);
+    // With nothing to resume from, the driver discards the file it created.
+    std::fs::remove_file(&out).unwrap();
+    let w = Writer::create(&out, &info(), false).unwrap();
+    w.sample(sample(0));
+    w.frame(frame(0));
+    assert!(w.checkpoint_sync(cp_at(0, 1, 1), cp.clone()).is_err());
+    w.discard().unwrap();
+    assert!(!out.exists());
+    assert!(cp.join("keep").exists());
 }
 
 #[test]

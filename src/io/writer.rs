@@ -123,6 +123,8 @@ pub struct Writer {
     tx: Option<Sender<Record>>,
     handle: Option<JoinHandle<()>>,
     shared: Arc<Shared>,
+    /// Made by `create` (not reopened by `append`).
+    created: bool,
     pub path: PathBuf,
 }
 
@@ -178,7 +180,7 @@ impl Writer {
                 .map_err(|e| h5_fail_msg(path, "creating the series", &e))
         })();
         match made {
-            Ok(state) => Ok(Self::spawn(state, path)),
+            Ok(state) => Ok(Self::spawn(state, path, true)),
             Err(m) => {
                 // Created here a moment ago: leave nothing behind.
                 let _ = std::fs::remove_file(path);
@@ -216,10 +218,10 @@ impl Writer {
         }
         attr_str(&file, "status", "running")?;
         let state = FileState::new(file, info, Some((samples, frames)), swmr, space)?;
-        Ok(Self::spawn(state, path))
+        Ok(Self::spawn(state, path, false))
     }
 
-    fn spawn(state: FileState, path: &Path) -> Writer {
+    fn spawn(state: FileState, path: &Path, created: bool) -> Writer {
         let (tx, rx) = bounded::<Record>(256);
         let shared = Arc::new(Shared::default());
         let sh = shared.clone();
@@ -259,6 +261,7 @@ impl Writer {
             tx: Some(tx),
             handle: Some(handle),
             shared,
+            created,
             path: path.to_path_buf(),
         }
     }
@@ -345,6 +348,17 @@ impl Writer {
             Some(f) => Err(hdf5::Error::from(f)),
             None => Ok(()),
         }
+    }
+
+    /// Closes and deletes a file this writer created (not one reopened by `append`):
+    /// for a run that fails before its first checkpoint, which leaves nothing to
+    /// resume from. Err if the file could not be removed.
+    pub fn discard(mut self) -> std::io::Result<()> {
+        let _ = self.close();
+        if self.created {
+            std::fs::remove_file(&self.path)?;
+        }
+        Ok(())
     }
 
     fn send(&self, r: Record) {
