@@ -1198,3 +1198,43 @@ fn a_failed_hdf5_write_freezes_the_file_at_its_last_flush() {
     assert_eq!(stored, rows, "the last flushed rows");
     let _ = datasets(&out);
 }
+
+#[test]
+fn an_immutable_checkpoint_is_reported_at_once() {
+    let _f = fixture();
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.h5");
+    let cp = dir.path().join("o.h5.checkpoint");
+    std::fs::write(&cp, "old").unwrap();
+    let chattr = |flag: &str| {
+        std::process::Command::new("chattr")
+            .args([flag])
+            .arg(&cp)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !chattr("+i") {
+        eprintln!("SKIPPED: chattr +i is not available here; immutable-checkpoint case not run");
+        return;
+    }
+    let w = Writer::create(&out, &info(), false).unwrap();
+    w.sample(sample(0));
+    w.frame(frame(0));
+    let e = w.checkpoint_sync(cp_at(0, 1, 1), cp.clone());
+    drop(w);
+    chattr("-i");
+    let e = e.unwrap_err();
+    assert_eq!(
+        e,
+        format!(
+            "{}: cannot write the checkpoint: permission denied (Operation not permitted); \
+             no checkpoint was written",
+            cp.display()
+        )
+    );
+    assert_eq!(std::fs::read_to_string(&cp).unwrap(), "old");
+    assert!(!checkpoint::tmp_path(&cp).exists());
+    assert_eq!(status(&out), "running");
+}
