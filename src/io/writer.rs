@@ -775,9 +775,8 @@ impl FileState {
         }
         self.flush()?;
         self.rows = None;
-        if let Some(f) = self.file.take() {
-            f.close().map_err(self.h5("the file's close"))?;
-        }
+        // Flushed above; a failure to close shows in the reopening.
+        drop(self.file.take());
         self.file = Some(
             hdf5::File::with_options()
                 .with_fapl(|p| p.libver_v110())
