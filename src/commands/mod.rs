@@ -24,6 +24,7 @@ pub fn export(
     all_frames: bool,
     force: bool,
 ) -> Result<ExitCode, RunError> {
+    crate::io::lock::refuse_if_held(file)?;
     let written = crate::io::export::export(file, format, output, slot, frame, all_frames, force)?;
     for w in &written {
         println!("{}", w.display());
@@ -33,6 +34,7 @@ pub fn export(
 
 /// `vesica analyze`: measures a slot, prints the report (text or JSON), stores it.
 pub fn analyze(file: &Path, slot: usize, json: bool, write: bool) -> Result<ExitCode, RunError> {
+    crate::io::lock::refuse_if_held(file)?;
     let report = crate::io::analysis::analyze_file(file, slot, write)?;
     if json {
         println!(

@@ -91,6 +91,8 @@ struct Counters {
 /// Runs a scene to its output file.
 pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunError> {
     let scene = &loaded.scene;
+    // One owner per output: held until the run returns (released by the OS if killed).
+    let _lock = crate::io::lock::OutputLock::acquire(&opts.output)?;
     if opts.output.exists() && !opts.force {
         return Err(InputError(format!(
             "{}: output exists; use --force to overwrite it",
@@ -113,6 +115,15 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
     );
     let info = run_info(scene, &mesh, ensemble.term_names(), &types, plan.slots());
     if opts.force && opts.output.exists() {
+        // --force replaces a regular file, never a directory, device, FIFO or link.
+        let regular = std::fs::symlink_metadata(&opts.output).is_ok_and(|m| m.is_file());
+        if !regular {
+            return Err(InputError(format!(
+                "{}: not a regular file; --force replaces only a regular file",
+                opts.output.display()
+            ))
+            .into());
+        }
         std::fs::remove_file(&opts.output).map_err(|e| {
             RunError::Failed(format!("{}: cannot remove: {e}", opts.output.display()))
         })?;
@@ -138,6 +149,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
 
 /// Continues an interrupted run from the checkpoint beside its output file.
 pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError> {
+    let _lock = crate::io::lock::OutputLock::acquire(output)?;
     // Read what the file says, and close it before the writer reopens it for appending.
     let (status, scene_text, loaded, stored_rows) = {
         let f = crate::io::reader::VesicaFile::open(output)?;
@@ -155,6 +167,7 @@ pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError>
     }
     let scene = &loaded.scene;
     let cp_path = checkpoint::path_for(output, scene.output.checkpoint.as_deref());
+    checkpoint::remove_stale_tmp(&cp_path);
     let cp = checkpoint::read(&cp_path)?;
     let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
     let types = resolve_types(scene, &mesh, &loaded.path)?;
@@ -357,9 +370,8 @@ fn drive(
         },
     };
     let cp_path = checkpoint::path_for(&opts.output, out.checkpoint.as_deref());
-    let fail = |e: &dyn std::fmt::Display| {
-        RunError::Failed(format!("{}: writing failed: {e}", opts.output.display()))
-    };
+    // The writer's errors already name the file, the cause and the last good checkpoint.
+    let fail = |e: &dyn std::fmt::Display| RunError::Failed(e.to_string());
     let mut progress = Reporter::new(opts.progress, sweeps);
 
     if c.done == 0 && c.samples == 0 {
@@ -367,17 +379,25 @@ fn drive(
         writer.frame(ens.frame(0));
         c.samples = 1;
         c.frames = 1;
-        // From the first moment on there is something to resume from.
-        writer.checkpoint(
-            checkpoint_of(ens.as_ref(), info, &c, started),
-            cp_path.clone(),
-        );
+        // From the first moment on there is something to resume from; a checkpoint that
+        // cannot be written is found here, not hours later.
+        let first = checkpoint_of(ens.as_ref(), info, &c, started);
+        if let Err(m) = writer.checkpoint_sync(first, cp_path.clone()) {
+            let _ = writer.discard();
+            return Err(RunError::Failed(m));
+        }
     }
     let mut last_checkpoint = Instant::now();
     while c.done < sweeps {
         let next = triggers.block_end(c.done, sweeps);
         ens.run_block(c.done, next - c.done, plan);
         c.done = next;
+        if let Some(m) = writer.failure() {
+            // Stop at once: the file and the last good checkpoint stay as they were.
+            progress.finish();
+            drop(writer);
+            return Err(RunError::Failed(m));
+        }
         let done = c.done;
         if triggers.exchange.due(done) && r > 1 {
             ens.exchange(&plan.slot_temperatures(ens.ladder(), done - 1));

@@ -446,7 +446,7 @@ fn burn_in_adapts_dt_towards_the_target_then_freezes() {
 
 /// Slow (about 30 s): the burn-in reaches its target on the large shell too, and
 /// reports the adapted dt (for `[sampler.hmc]` defaults).
-/// cargo test --release --test hmc adapted_dt -- --ignored --nocapture
+/// cargo test --release --test physics hmc::adapted_dt -- --ignored --nocapture
 #[test]
 #[ignore]
 fn adapted_dt_at_n_6042() {

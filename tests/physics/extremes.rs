@@ -2,7 +2,7 @@
 //! degrees, T = 0 and T = 10 (crumpling), soft fractions 0 and 1, a soft modulus 1e-6
 //! of the hard one, kappa~ = 0. For each: 1e6 moves through the scene dispatch, no NaN,
 //! and the running energy agrees with a fresh recomputation to 1e-9 relative.
-//! `cargo test --release --test extremes -- --nocapture` prints the drift table that
+//! `cargo test --release --test physics extremes:: -- --nocapture` prints the drift table that
 //! docs/extremes.md quotes.
 
 use std::path::Path;

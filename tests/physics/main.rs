@@ -1,0 +1,13 @@
+//! The library's physics and engine tests in one binary (one link instead of ten):
+//! no test here starts a vesica process. Run one module with
+//! `cargo test --release --test physics hmc::`.
+mod adaptive_ladder;
+mod equipartition;
+mod extremes;
+mod hmc;
+mod mesh;
+mod model;
+mod population_exact;
+mod quench;
+mod schedule;
+mod tempering_exact;
