@@ -195,7 +195,10 @@ fn interrupt_after(scene: &Path, out: &Path, min_done: u64, sig: &str) -> Option
     let cp = checkpoint_of(out);
     let t = Instant::now();
     loop {
-        assert!(t.elapsed().as_secs() < 60, "no checkpoint at {min_done} sweeps");
+        assert!(
+            t.elapsed().as_secs() < 60,
+            "no checkpoint at {min_done} sweeps"
+        );
         if let Some(status) = child.try_wait().unwrap() {
             panic!("the run ended ({status}) before a checkpoint at {min_done} sweeps");
         }
@@ -226,8 +229,7 @@ fn resumes_bit_for_bit(name: &str, text: &str, kill_at: u64, int_at: u64) {
             let _ = std::fs::remove_file(&out);
             let code = interrupt_after(&scene, &out, at, sig);
             let status =
-                vesica::io::h5::read_attr_str(&hdf5::File::open(&out).unwrap(), "status")
-                    .unwrap();
+                vesica::io::h5::read_attr_str(&hdf5::File::open(&out).unwrap(), "status").unwrap();
             if status == "complete" {
                 assert!(at > 100, "{name}: every {sig} landed after the end");
                 at /= 2;
@@ -239,9 +241,13 @@ fn resumes_bit_for_bit(name: &str, text: &str, kill_at: u64, int_at: u64) {
             }
             break;
         }
-        let cp = vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&out)).unwrap())
-            .unwrap();
-        assert!(cp.done >= at && cp.done < 2000, "{name}: resumes from {}", cp.done);
+        let cp =
+            vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&out)).unwrap()).unwrap();
+        assert!(
+            cp.done >= at && cp.done < 2000,
+            "{name}: resumes from {}",
+            cp.done
+        );
         run_ok(&["resume", out.to_str().unwrap(), "-q", "--threads", "1"]);
         assert!(!checkpoint_of(&out).exists());
         assert_same_datasets(&whole, &out, &format!("{name}: after {sig} and resume"));
@@ -339,7 +345,9 @@ fn scene_of(file: &Path) -> Scene {
 }
 
 fn vecs(flat: &[f64]) -> Vec<Vec3> {
-    flat.chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+    flat.chunks(3)
+        .map(|c| Vec3::new(c[0], c[1], c[2]))
+        .collect()
 }
 
 /// The total energy of configurations under a scene's Hamiltonian, recomputed by the
@@ -375,7 +383,10 @@ fn check_best(file: &Path, targets: usize) {
     let t = read::<u8>(&f, "best/types");
     let stored = read::<f64>(&f, "best/energy/total")[0];
     let fresh = totals(&scene, file, vec![(x, t.clone())])[0];
-    assert!(rel(stored, fresh) < 1e-12, "best: stored {stored}, recomputed {fresh}");
+    assert!(
+        rel(stored, fresh) < 1e-12,
+        "best: stored {stored}, recomputed {fresh}"
+    );
     let step = attr_i64(&f, "best", "step");
     let slot = attr_i64(&f, "best", "slot") as usize;
     let steps = read::<i64>(&f, "samples/step");
@@ -383,10 +394,17 @@ fn check_best(file: &Path, targets: usize) {
         .iter()
         .position(|&s| s == step)
         .unwrap_or_else(|| panic!("best/step {step} is not a sample step"));
-    assert!(slot < targets, "best from slot {slot}, beyond the {targets} target slots");
+    assert!(
+        slot < targets,
+        "best from slot {slot}, beyond the {targets} target slots"
+    );
     let r = shape(&f, "samples/energy/total")[1];
     let e = read::<f64>(&f, "samples/energy/total");
-    assert_eq!(e[row * r + slot], stored, "best is the sample it was taken at");
+    assert_eq!(
+        e[row * r + slot],
+        stored,
+        "best is the sample it was taken at"
+    );
     let lowest_sample = (0..steps.len())
         .flat_map(|k| (0..targets).map(move |s| (k, s)))
         .map(|(k, s)| e[k * r + s])
@@ -410,8 +428,14 @@ fn check_best(file: &Path, targets: usize) {
     let q = read::<f64>(&f, "best/quenched_energy/total")[0];
     let qx = vecs(&read::<f64>(&f, "best/quenched_positions"));
     let qfresh = totals(&scene, file, vec![(qx, t)])[0];
-    assert!(rel(q, qfresh) < 1e-12, "best quenched: stored {q}, recomputed {qfresh}");
-    assert!(q <= stored, "a quench does not raise the energy: {q} > {stored}");
+    assert!(
+        rel(q, qfresh) < 1e-12,
+        "best quenched: stored {q}, recomputed {qfresh}"
+    );
+    assert!(
+        q <= stored,
+        "a quench does not raise the energy: {q} > {stored}"
+    );
     let lowest = fin[..targets].iter().copied().fold(q, f64::min);
     assert_eq!(attr_f64(&f, "best", "lowest_total"), lowest);
 }
@@ -439,7 +463,11 @@ fn population_records_and_best() {
         "families",
         "family_entropy",
     ] {
-        assert_eq!(shape(&f, &format!("population/{name}")), vec![steps], "{name}");
+        assert_eq!(
+            shape(&f, &format!("population/{name}")),
+            vec![steps],
+            "{name}"
+        );
     }
     for name in ["ancestors", "log_weights"] {
         assert_eq!(shape(&f, &format!("population/{name}")), vec![r], "{name}");
@@ -459,7 +487,11 @@ fn population_records_and_best() {
         // 20 k .. 20 k + 19.
         let x = ((step[k] + 19).min(1999)) as f64 / 1999.0;
         let want = 2e-3 * (1.0 - x);
-        assert!((temp[k] - want).abs() < 1e-15, "T at step {k}: {} vs {want}", temp[k]);
+        assert!(
+            (temp[k] - want).abs() < 1e-15,
+            "T at step {k}: {} vs {want}",
+            temp[k]
+        );
         assert!(
             ess[k] >= 0.0 && ess[k] <= r as f64 * (1.0 + 1e-12),
             "ESS {} outside [0, {r}]",
@@ -472,7 +504,12 @@ fn population_records_and_best() {
             assert!(temp[k] <= temp[k - 1]);
         }
         if temp[k] > 0.0 {
-            assert!(ln_z[k].is_finite(), "ln Z at T = {} is {}", temp[k], ln_z[k]);
+            assert!(
+                ln_z[k].is_finite(),
+                "ln Z at T = {} is {}",
+                temp[k],
+                ln_z[k]
+            );
             // Cooling from T to T' lowers ln Z by between dbeta E_min and dbeta E_max:
             // E of this shell is positive, so ln Z falls.
             if k > 0 {
@@ -484,12 +521,37 @@ fn population_records_and_best() {
         }
     }
     assert!(resampled.iter().any(|&x| x == 1), "the run never resampled");
-    assert!(families[steps - 1] < r as i64, "resampling never lost a family");
+    assert!(
+        families[steps - 1] < r as i64,
+        "resampling never lost a family"
+    );
     let fam: std::collections::BTreeSet<i64> = ancestors.iter().copied().collect();
-    assert_eq!(fam.len() as i64, families[steps - 1], "ancestors name the families");
+    assert_eq!(
+        fam.len() as i64,
+        families[steps - 1],
+        "ancestors name the families"
+    );
     assert!(ancestors.iter().all(|&a| (0..r as i64).contains(&a)));
+    // The samples report the temperature the population had over the sweep before
+    // each sample: the schedule at the last sweep of that temperature step.
+    let sstep = read::<i64>(&f, "samples/step");
+    let stemp = read::<f64>(&f, "samples/temperature");
+    for (k, &s) in sstep.iter().enumerate() {
+        let n = (s - 1).max(0);
+        let held = ((n / 20 + 1) * 20 - 1).min(1999);
+        let want = 2e-3 * (1.0 - held as f64 / 1999.0);
+        for slot in 0..r {
+            assert!(
+                (stemp[k * r + slot] - want).abs() < 1e-15,
+                "sample at sweep {s}: T {} but the population ran at {want}",
+                stemp[k * r + slot]
+            );
+        }
+    }
     // Every replica ends at T_end = 0.
-    assert!(read::<f64>(&f, "final/temperature").iter().all(|&t| t == 0.0));
+    assert!(read::<f64>(&f, "final/temperature")
+        .iter()
+        .all(|&t| t == 0.0));
     drop(f);
     check_best(&out, r);
 }
@@ -515,7 +577,10 @@ fn anneal_restarts_are_independent_chains_and_keep_the_best() {
     for k in 0..frames {
         let a = &p3[k * 3 * n * 3..k * 3 * n * 3 + n * 3];
         let b = &p1[k * n * 3..(k + 1) * n * 3];
-        assert!(a == b, "frame {k}: slot 0 of 3 restarts differs from the single anneal");
+        assert!(
+            a == b,
+            "frame {k}: slot 0 of 3 restarts differs from the single anneal"
+        );
     }
     // The other slots are different chains.
     let fin = read::<f64>(&f3, "final/positions");
@@ -529,7 +594,9 @@ fn anneal_restarts_are_independent_chains_and_keep_the_best() {
             assert!((temps[k * 3 + slot] - want).abs() < 1e-15, "T at sweep {s}");
         }
     }
-    assert!(read::<f64>(&f3, "final/temperature").iter().all(|&t| t == 0.0));
+    assert!(read::<f64>(&f3, "final/temperature")
+        .iter()
+        .all(|&t| t == 0.0));
     let rep = read::<i32>(&f3, "samples/replica");
     assert!(rep.chunks(3).all(|c| c == [0, 1, 2]));
     drop((f1, f3));
@@ -571,7 +638,10 @@ fn check_ladder_energies(file: &Path, key: vesica::scene::LadderKey, values: &[f
             if slot > 0 {
                 // ... and not under the scene's own value (the ladder is felt).
                 let own = totals(&scene, file, vec![shell])[0];
-                assert!(rel(own, fresh) > 1e-9 || k == 0, "slot {slot}: values do not matter");
+                assert!(
+                    rel(own, fresh) > 1e-9 || k == 0,
+                    "slot {slot}: values do not matter"
+                );
             }
         }
     }
@@ -604,4 +674,212 @@ fn theta_c_ladder_energies_are_each_slots_own() {
     run_with_threads(&scene, &out, 2);
     check_ladder_energies(&out, vesica::scene::LadderKey::ThetaC, &[8.0, 8.5, 9.0]);
     check_best(&out, 1);
+}
+
+// ---- the Hamiltonian exchange rule ---------------------------------------------------
+
+/// A walker on 9 sites whose energy in slot s is U_s(x) = lambda_s g(x) + h(x): a
+/// barrier g (0 at both ends, 4 in the middle) scaled by the slot's parameter, over an
+/// asymmetric base h (left end 0, right end 0.5). In slot 0 (lambda = 6) the barrier is
+/// 28 kT high and a lone walker started at the left never crosses it; in the last slot
+/// (lambda = 0) it is 4 kT. Slot 0 reaches its Boltzmann distribution only through
+/// exchanges, so its occupation of the right well tests the exchange rule.
+const G: [f64; 9] = [0.0, 1.0, 2.0, 3.0, 4.0, 3.0, 2.0, 1.0, 0.0];
+const H: [f64; 9] = [0.0, 1.0, 2.0, 3.0, 4.0, 3.0, 2.0, 1.0, 0.5];
+const LAMBDA: [f64; 3] = [6.0, 3.0, 0.0];
+
+fn u(lambda: f64, x: usize) -> f64 {
+    lambda * G[x] + H[x]
+}
+
+struct Walker {
+    x: usize,
+    lambda: f64,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl vesica::sampler::Chain for Walker {
+    fn energy(&self) -> f64 {
+        u(self.lambda, self.x)
+    }
+    fn sweep(&mut self, t: f64) {
+        use rand::Rng;
+        for _ in 0..4 {
+            let y = if self.rng.random::<bool>() {
+                self.x + 1
+            } else {
+                self.x.wrapping_sub(1)
+            };
+            if y >= G.len() {
+                continue;
+            }
+            let de = u(self.lambda, y) - u(self.lambda, self.x);
+            if de <= 0.0 || self.rng.random::<f64>() < (-de / t).exp() {
+                self.x = y;
+            }
+        }
+    }
+}
+
+/// Exact means of the right-well indicator (x >= 5) and of g(x) in a slot.
+fn exact(lambda: f64, t: f64) -> [f64; 2] {
+    let w: Vec<f64> = (0..G.len()).map(|x| (-u(lambda, x) / t).exp()).collect();
+    let z: f64 = w.iter().sum();
+    [
+        w[5..].iter().sum::<f64>() / z,
+        w.iter().zip(G).map(|(w, g)| w * g).sum::<f64>() / z,
+    ]
+}
+
+/// Runs the 3-slot ladder with exchanges by `rule` after every sweep and returns, per
+/// slot, the means of (right-well indicator, g) and their batch-means standard errors.
+type Rule = dyn Fn([f64; 3], usize, &Walker, &Walker) -> f64;
+fn ladder_run(temps: [f64; 3], rule: &Rule) -> Vec<[(f64, f64); 2]> {
+    use vesica::sampler::Tempering;
+    let chains = (0..3)
+        .map(|r| Walker {
+            x: 0,
+            lambda: LAMBDA[r],
+            rng: vesica::setup::stream(99, r as u64 + 1),
+        })
+        .collect();
+    let mut t = Tempering::new(chains, temps.to_vec(), vesica::setup::stream(99, 0));
+    let (sweeps, batches) = (100_000u64, 25usize);
+    let mut sums = vec![[vec![0.0f64; batches], vec![0.0f64; batches]]; 3];
+    for n in 0..sweeps {
+        t.run_sweeps(n, 1, |slot, _| temps[slot]);
+        t.exchange_by(|c, s, a, b| rule(temps, s, &c[a], &c[b]));
+        // Every walker takes its new slot's parameter.
+        for (r, c) in t.chains.iter_mut().enumerate() {
+            c.lambda = LAMBDA[t.slot_of_replica[r]];
+        }
+        let k = (n as usize * batches) / sweeps as usize;
+        for (slot, b) in sums.iter_mut().enumerate() {
+            let x = t.chains[t.replica_in_slot[slot]].x;
+            b[0][k] += f64::from(u8::from(x >= 5));
+            b[1][k] += G[x];
+        }
+    }
+    let per = (sweeps as usize / batches) as f64;
+    sums.iter()
+        .map(|obs| {
+            obs.clone().map(|b| {
+                let m: Vec<f64> = b.iter().map(|v| v / per).collect();
+                let mean = m.iter().sum::<f64>() / batches as f64;
+                let var = m.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (batches - 1) as f64;
+                (mean, (var / batches as f64).sqrt())
+            })
+        })
+        .collect()
+}
+
+fn driver_rule(temps: [f64; 3], s: usize, a: &Walker, b: &Walker) -> f64 {
+    let (ls, lt) = (LAMBDA[s], LAMBDA[s + 1]);
+    vesica::driver::ensemble::hamiltonian_log_ratio(
+        (temps[s], temps[s + 1]),
+        (u(ls, a.x), u(ls, b.x)),
+        (u(lt, a.x), u(lt, b.x)),
+    )
+}
+
+/// The rule the driver uses for parameter ladders samples every slot's own Boltzmann
+/// distribution, at one temperature and crossed with a temperature ladder; the
+/// temperature-exchange rule applied to a parameter ladder does not (power check).
+#[test]
+fn hamiltonian_exchange_rule_samples_each_slots_boltzmann_distribution() {
+    for temps in [[1.0, 1.0, 1.0], [1.0, 1.3, 1.7]] {
+        let got = ladder_run(temps, &driver_rule);
+        for (slot, obs) in got.iter().enumerate() {
+            let want = exact(LAMBDA[slot], temps[slot]);
+            for (k, &(mean, se)) in obs.iter().enumerate() {
+                assert!(
+                    (mean - want[k]).abs() < 5.0 * se,
+                    "T {temps:?} slot {slot} observable {k}: {mean} +- {se}, exact {}",
+                    want[k]
+                );
+            }
+        }
+        // Slot 0 really needed the exchanges: its exact share of the right well is far
+        // from 0, and a lone walker started on the left never gets there.
+        assert!(exact(LAMBDA[0], temps[0])[0] > 0.3);
+    }
+    // Wrong: (beta_s - beta_t)(E_a - E_b) with each energy under its own slot's
+    // Hamiltonian, i.e. temperature exchange; at one temperature it accepts every swap,
+    // and slot 0 then holds walkers on its barrier.
+    let wrong = |temps: [f64; 3], s: usize, a: &Walker, b: &Walker| {
+        (1.0 / temps[s] - 1.0 / temps[s + 1]) * (a.energy_own() - b.energy_own())
+    };
+    let got = ladder_run([1.0, 1.0, 1.0], &wrong);
+    let (mean, se) = got[0][1];
+    let want = exact(LAMBDA[0], 1.0)[1];
+    assert!(
+        (mean - want).abs() > 20.0 * se,
+        "the wrong rule should be caught: <g> {mean} +- {se} vs {want}"
+    );
+}
+
+impl Walker {
+    fn energy_own(&self) -> f64 {
+        u(self.lambda, self.x)
+    }
+}
+
+#[test]
+fn hamiltonian_log_ratio_is_exact() {
+    use vesica::driver::ensemble::hamiltonian_log_ratio as r;
+    // Equal Hamiltonians and temperatures: exactly 0, whatever the energies.
+    for (a, b) in [(0.1, 0.3), (2.234182652026152, 2.2345872), (1e-9, 7.0)] {
+        assert_eq!(r((2e-4, 2e-4), (a, b), (a, b)), 0.0);
+    }
+    // Line tension at one temperature: beta Gamma (lambda_a - lambda_b)(N_a - N_b) with
+    // E = E0 + lambda N: slot s has lambda_s, a has N_a interfaces.
+    let (t, l_s, l_t, n_a, n_b, e0a, e0b) = (0.5, 0.3, 0.1, 7.0, 4.0, 1.25, 2.5);
+    let got = r(
+        (t, t),
+        (e0a + l_s * n_a, e0b + l_s * n_b),
+        (e0a + l_t * n_a, e0b + l_t * n_b),
+    );
+    let want = (l_s - l_t) * (n_a - n_b) / t;
+    assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+    // A T = 0 slot: an unchanged energy contributes 0, a lower one in the cold slot
+    // accepts, a higher one rejects.
+    assert_eq!(r((0.0, 1.0), (1.0, 1.0), (2.0, 2.0)), 0.0);
+    assert_eq!(r((0.0, 1.0), (2.0, 1.0), (2.0, 2.0)), f64::INFINITY);
+    assert_eq!(r((0.0, 1.0), (1.0, 2.0), (2.0, 2.0)), f64::NEG_INFINITY);
+}
+
+/// Through the real ensemble: a line-tension "ladder" whose values are all equal (not
+/// allowed in a scene, built here by hand) accepts every exchange, and each slot's
+/// running energy stays its fresh energy.
+#[test]
+fn equal_ladder_values_accept_every_exchange() {
+    let text = line_tension_ladder_scene();
+    let mut loaded = vesica::scene::parse(Path::new("equal.toml"), &text, &[]).unwrap();
+    let scene = &mut loaded.scene;
+    scene.sampler.parameter_ladder.as_mut().unwrap().values = vec![0.004; 4];
+    let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
+    let types = vesica::setup::resolve_types(scene, &mesh, Path::new("equal.toml")).unwrap();
+    let plan = vesica::setup::temperature_plan(scene);
+    let mut ens = vesica::driver::ensemble::build(
+        scene,
+        mesh,
+        &types,
+        vesica::driver::Start::Fresh {
+            ladder: plan.initial_ladder().to_vec(),
+            initial: None,
+        },
+    );
+    let mut done = 0;
+    for _ in 0..60 {
+        ens.run_block(done, 5, &plan);
+        done += 5;
+        ens.exchange(&plan.slot_temperatures(ens.ladder(), done - 1));
+    }
+    let st = ens.exchange_stats().unwrap();
+    assert!(st.attempts.iter().all(|&a| a == 30), "{:?}", st.attempts);
+    assert_eq!(st.accepts, st.attempts, "every exchange accepted");
+    assert_ne!(ens.replica_in_slot(), &[0, 1, 2, 3]);
+    for rd in ens.read_slots() {
+        assert!(rd.drift.abs() < 1e-12 * rd.energy.total().abs());
+    }
 }

@@ -81,6 +81,10 @@ pub trait Ensemble: Send {
     fn acceptance(&self) -> Vec<f64>;
     /// Population annealing's record.
     fn population(&self) -> Option<PopulationRecord>;
+    /// The sweep of the plan whose temperatures the slots had at `sweep`: itself, except
+    /// for a population, which holds each temperature step at the schedule's value at
+    /// the step's last sweep.
+    fn plan_sweep(&self, sweep: u64) -> u64;
 }
 
 type Chain<M, B, L, P> = VesicleChain<M, B, L, P>;
@@ -134,6 +138,20 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleEnsemble<M, B, L, P
     }
 }
 
+/// The log acceptance ratio of swapping replica a in slot s (temperature t_s,
+/// Hamiltonian H_s) with replica b in slot t = s + 1 (t_t, H_t), given
+/// `e_s = (H_s(a), H_s(b))` and `e_t = (H_t(a), H_t(b))`:
+/// beta_s [H_s(a) - H_s(b)] + beta_t [H_t(b) - H_t(a)], the ratio of the joint Boltzmann
+/// weights after and before the swap (a T = 0 slot contributes 0 for an unchanged
+/// energy). Equal Hamiltonians and temperatures give exactly 0.
+pub fn hamiltonian_log_ratio(
+    (t_s, t_t): (f64, f64),
+    (e_s_a, e_s_b): (f64, f64),
+    (e_t_a, e_t_b): (f64, f64),
+) -> f64 {
+    beta_times(1.0 / t_s, e_s_a - e_s_b) + beta_times(1.0 / t_t, e_t_b - e_t_a)
+}
+
 /// beta * dE with 0 * inf = 0 (a T = 0 slot and an unchanged energy).
 fn beta_times(beta: f64, de: f64) -> f64 {
     if de == 0.0 {
@@ -179,16 +197,16 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
             return;
         }
         let models = &self.models;
-        // Replica a in slot s, b in slot s + 1: swap if
-        // u < exp(beta_s [E_s(a) - E_s(b)] + beta_s+1 [E_s+1(b) - E_s+1(a)]).
+        // All four energies fresh: the running ones differ from them by rounding, and
+        // with equal parameters the ratio must be exactly 0 (every swap accepted).
         t.exchange_by(|chains, s, a, b| {
-            let (ca, cb) = (&chains[a], &chains[b]);
-            let e_s_a = ca.energy.total();
-            let e_t_b = cb.energy.total();
-            let e_s_b = models[s].energies(&cb.shell).total();
-            let e_t_a = models[s + 1].energies(&ca.shell).total();
-            beta_times(1.0 / temperatures[s], e_s_a - e_s_b)
-                + beta_times(1.0 / temperatures[s + 1], e_t_b - e_t_a)
+            let (ca, cb) = (&chains[a].shell, &chains[b].shell);
+            let (hs, ht) = (&models[s], &models[s + 1]);
+            hamiltonian_log_ratio(
+                (temperatures[s], temperatures[s + 1]),
+                (hs.energies(ca).total(), hs.energies(cb).total()),
+                (ht.energies(ca).total(), ht.energies(cb).total()),
+            )
         });
         self.follow_slots();
     }
@@ -351,6 +369,13 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
             .iter()
             .map(|c| c.stats.displacement.rate())
             .collect()
+    }
+
+    fn plan_sweep(&self, sweep: u64) -> u64 {
+        match &self.engine {
+            Engine::Tempering(_) => sweep,
+            Engine::Population { every, .. } => (sweep / every + 1) * every - 1,
+        }
     }
 
     fn population(&self) -> Option<PopulationRecord> {

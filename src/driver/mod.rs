@@ -280,7 +280,7 @@ fn take_sample(ens: &mut dyn Ensemble, plan: &TemperaturePlan, c: &mut Counters)
     let r = readings.len();
     let mut s = Sample {
         step: c.done,
-        temperature: plan.slot_temperatures(ens.ladder(), c.done.saturating_sub(1)),
+        temperature: plan.slot_temperatures(ens.ladder(), ens.plan_sweep(c.done.saturating_sub(1))),
         energies: Vec::with_capacity(r),
         acceptance_displacement: Vec::with_capacity(r),
         acceptance_swap: Vec::with_capacity(r),
@@ -462,7 +462,7 @@ fn drive(
         }
     });
     let wall = c.wall_before + started.elapsed().as_secs_f64();
-    let temperatures = plan.slot_temperatures(ens.ladder(), done.saturating_sub(1));
+    let temperatures = plan.slot_temperatures(ens.ladder(), ens.plan_sweep(done.saturating_sub(1)));
     let stats = ens.exchange_stats().cloned();
     let summary = RunSummary {
         output: opts.output.clone(),
