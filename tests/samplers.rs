@@ -137,6 +137,17 @@ values = [8.0, 8.5, 9.0]
     )
 }
 
+/// Population annealing with HMC moves (a clone carries its HMC state), adapted in a
+/// burn-in.
+fn population_hmc_scene() -> String {
+    population_scene()
+        .replace(
+            "[sampler.population]",
+            "[sampler.hmc]\nevery = 4\nsteps = 6\ndt = 0.01\nadapt = true\n\n[sampler.population]",
+        )
+        .replace("quench = true", "quench = true\nburnin = 600")
+}
+
 /// An anneal with HMC whose step size adapts during a burn-in of 800 sweeps.
 fn hmc_scene() -> String {
     format!(
@@ -261,6 +272,12 @@ fn population_resumes_bit_for_bit() {
 }
 
 #[test]
+fn population_with_hmc_resumes_bit_for_bit() {
+    let _s = serial();
+    resumes_bit_for_bit("population_hmc", &population_hmc_scene(), 400, 900);
+}
+
+#[test]
 fn anneal_restarts_resume_bit_for_bit() {
     let _s = serial();
     resumes_bit_for_bit("anneal", &anneal_scene(3), 600, 1100);
@@ -295,6 +312,7 @@ fn population_and_ladders_are_independent_of_the_thread_count() {
         ("ladder_lt", line_tension_ladder_scene()),
         ("ladder_tc", theta_c_ladder_scene()),
         ("hmc", hmc_scene()),
+        ("population_hmc", population_hmc_scene()),
     ] {
         let scene = write_scene(dir.path(), &format!("{name}.toml"), &text);
         let one = dir.path().join(format!("{name}1.h5"));
@@ -882,4 +900,63 @@ fn equal_ladder_values_accept_every_exchange() {
     for rd in ens.read_slots() {
         assert!(rd.drift.abs() < 1e-12 * rd.energy.total().abs());
     }
+}
+
+/// `[sampler.hmc]` is live in a run: the checkpoint mid-burn-in holds every chain's HMC
+/// state, trajectories tried and accepted, dt moved by the adaptation and not yet
+/// frozen; at the end of the run dt is frozen; and the run differs from the same scene
+/// without HMC.
+#[test]
+fn hmc_runs_and_adapts_during_the_burn_in_then_freezes() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "hmc.toml", &hmc_scene());
+    let out = dir.path().join("hmc.h5");
+    let code = interrupt_after(&scene, &out, 400, "INT");
+    let cp = vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&out)).unwrap()).unwrap();
+    assert_eq!(code, Some(130));
+    assert!(cp.done < 800, "the interrupt landed after the burn-in");
+    {
+        assert_eq!(cp.chains.len(), 2);
+        for c in &cp.chains {
+            let h = c.hmc.as_ref().expect("a chain without HMC state");
+            assert!(
+                !h.frozen,
+                "frozen at sweep {} of an 800-sweep burn-in",
+                cp.done
+            );
+            assert!(h.dt != 0.02, "dt never adapted");
+            assert!(c.stats.hmc.tried >= cp.done / 5 && c.stats.hmc.accepted > 0);
+        }
+    }
+    // Frozen after the burn-in (a checkpoint of a fresh run interrupted late).
+    let late = dir.path().join("late.h5");
+    let code = interrupt_after(&scene, &late, 1000, "INT");
+    assert_eq!(code, Some(130));
+    {
+        let cp =
+            vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&late)).unwrap()).unwrap();
+        for c in &cp.chains {
+            assert!(
+                c.hmc.as_ref().unwrap().frozen,
+                "not frozen after the burn-in"
+            );
+        }
+    }
+    let plain_text = hmc_scene()
+        .split("[sampler.hmc]")
+        .next()
+        .unwrap()
+        .to_string()
+        + "[output]\nsample_every = 50\nframe_every = 50\n";
+    let plain = write_scene(dir.path(), "plain.toml", &plain_text);
+    let (a, b) = (dir.path().join("a.h5"), dir.path().join("b.h5"));
+    run_with_threads(&scene, &a, 1);
+    run_with_threads(&plain, &b, 1);
+    let fa = hdf5::File::open(&a).unwrap();
+    let fb = hdf5::File::open(&b).unwrap();
+    assert!(
+        read::<f64>(&fa, "frames/positions") != read::<f64>(&fb, "frames/positions"),
+        "HMC changed nothing"
+    );
 }
