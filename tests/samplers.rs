@@ -538,7 +538,7 @@ fn population_records_and_best() {
             assert!(ess[k] >= 0.7 * r as f64 - 1e-9 || temp[k] == 0.0);
         }
     }
-    assert!(resampled.iter().any(|&x| x == 1), "the run never resampled");
+    assert!(resampled.contains(&1), "the run never resampled");
     assert!(
         families[steps - 1] < r as i64,
         "resampling never lost a family"
@@ -959,4 +959,6 @@ fn hmc_runs_and_adapts_during_the_burn_in_then_freezes() {
         read::<f64>(&fa, "frames/positions") != read::<f64>(&fb, "frames/positions"),
         "HMC changed nothing"
     );
+    drop((fa, fb));
+    check_best(&a, 2);
 }
