@@ -98,7 +98,8 @@ t_end = 0.0
     )
 }
 
-/// A line-tension ladder at one temperature (slot 0: the scene's 0.004).
+/// A line-tension ladder at one temperature (slot 0: the scene's 0.004); dense, so
+/// that pairs exchange (about 0.24, 0.8, 0.8 here).
 fn line_tension_ladder_scene() -> String {
     format!(
         r#"seed = 13
@@ -113,7 +114,7 @@ exchange_every = 5
 quench = true
 [sampler.parameter_ladder]
 key = "material.line_tension"
-values = [0.004, 0.003, 0.0015, 0.0]
+values = [0.004, 0.00398, 0.00396, 0.00394]
 {OUTPUT}"#
     )
 }
@@ -678,7 +679,7 @@ fn line_tension_ladder_energies_are_each_slots_own() {
     check_ladder_energies(
         &out,
         vesica::scene::LadderKey::LineTension,
-        &[0.004, 0.003, 0.0015, 0.0],
+        &[0.004, 0.00398, 0.00396, 0.00394],
     );
     check_best(&out, 1);
 }
