@@ -868,8 +868,9 @@ fn hamiltonian_log_ratio_is_exact() {
 }
 
 /// Through the real ensemble: a line-tension "ladder" whose values are all equal (not
-/// allowed in a scene, built here by hand) accepts every exchange, and each slot's
-/// running energy stays its fresh energy.
+/// allowed in a scene, built here by hand) accepts every exchange (its log ratio is the
+/// running energies' rounding, ~1e-15 relative), and each slot's running energy stays
+/// its fresh energy.
 #[test]
 fn equal_ladder_values_accept_every_exchange() {
     let text = line_tension_ladder_scene();
@@ -903,6 +904,29 @@ fn equal_ladder_values_accept_every_exchange() {
     }
 }
 
+/// The checkpoint of a run interrupted (SIGINT, exit 130) after `at` sweeps and before
+/// `before`; tried again up to 5 times, since on a loaded machine the signal may land late.
+fn interrupted_within(
+    scene: &Path,
+    out: &Path,
+    at: u64,
+    before: u64,
+) -> vesica::io::checkpoint::Checkpoint {
+    for _ in 0..5 {
+        let _ = std::fs::remove_file(out);
+        let code = interrupt_after(scene, out, at, "INT");
+        if code == Some(130) {
+            let cp = vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap())
+                .unwrap();
+            if cp.done < before {
+                return cp;
+            }
+        }
+        let _ = std::fs::remove_file(checkpoint_of(out));
+    }
+    panic!("no interrupt landed between sweeps {at} and {before}");
+}
+
 /// `[sampler.hmc]` is live in a run: the checkpoint mid-burn-in holds every chain's HMC
 /// state, trajectories tried and accepted, dt moved by the adaptation and not yet
 /// frozen; at the end of the run dt is frozen; and the run differs from the same scene
@@ -913,36 +937,26 @@ fn hmc_runs_and_adapts_during_the_burn_in_then_freezes() {
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "hmc.toml", &hmc_scene());
     let out = dir.path().join("hmc.h5");
-    let code = interrupt_after(&scene, &out, 400, "INT");
-    let cp = vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&out)).unwrap()).unwrap();
-    assert_eq!(code, Some(130));
-    assert!(cp.done < 800, "the interrupt landed after the burn-in");
-    {
-        assert_eq!(cp.chains.len(), 2);
-        for c in &cp.chains {
-            let h = c.hmc.as_ref().expect("a chain without HMC state");
-            assert!(
-                !h.frozen,
-                "frozen at sweep {} of an 800-sweep burn-in",
-                cp.done
-            );
-            assert!(h.dt != 0.02, "dt never adapted");
-            assert!(c.stats.hmc.tried >= cp.done / 5 && c.stats.hmc.accepted > 0);
-        }
+    let cp = interrupted_within(&scene, &out, 400, 800);
+    assert_eq!(cp.chains.len(), 2);
+    for c in &cp.chains {
+        let h = c.hmc.as_ref().expect("a chain without HMC state");
+        assert!(
+            !h.frozen,
+            "frozen at sweep {} of an 800-sweep burn-in",
+            cp.done
+        );
+        assert!(h.dt != 0.02, "dt never adapted");
+        assert!(c.stats.hmc.tried >= cp.done / 5 && c.stats.hmc.accepted > 0);
     }
     // Frozen after the burn-in (a checkpoint of a fresh run interrupted late).
     let late = dir.path().join("late.h5");
-    let code = interrupt_after(&scene, &late, 1000, "INT");
-    assert_eq!(code, Some(130));
-    {
-        let cp =
-            vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&late)).unwrap()).unwrap();
-        for c in &cp.chains {
-            assert!(
-                c.hmc.as_ref().unwrap().frozen,
-                "not frozen after the burn-in"
-            );
-        }
+    let cp = interrupted_within(&scene, &late, 1000, 2000);
+    for c in &cp.chains {
+        assert!(
+            c.hmc.as_ref().unwrap().frozen,
+            "not frozen after the burn-in"
+        );
     }
     let plain_text = hmc_scene()
         .split("[sampler.hmc]")

@@ -143,7 +143,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleEnsemble<M, B, L, P
 /// `e_s = (H_s(a), H_s(b))` and `e_t = (H_t(a), H_t(b))`:
 /// beta_s [H_s(a) - H_s(b)] + beta_t [H_t(b) - H_t(a)], the ratio of the joint Boltzmann
 /// weights after and before the swap (a T = 0 slot contributes 0 for an unchanged
-/// energy). Equal Hamiltonians and temperatures give exactly 0.
+/// energy). Equal Hamiltonians and temperatures give exactly 0 for equal inputs.
 pub fn hamiltonian_log_ratio(
     (t_s, t_t): (f64, f64),
     (e_s_a, e_s_b): (f64, f64),
@@ -197,15 +197,16 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
             return;
         }
         let models = &self.models;
-        // All four energies fresh: the running ones differ from them by rounding, and
-        // with equal parameters the ratio must be exactly 0 (every swap accepted).
+        // Each replica's energy under its own slot's Hamiltonian is its running energy
+        // (within rounding of a fresh one: computing it fresh too would double the cost
+        // of an exchange round, about 0.24 sweeps per evaluation at N = 6042); the
+        // cross terms are fresh.
         t.exchange_by(|chains, s, a, b| {
-            let (ca, cb) = (&chains[a].shell, &chains[b].shell);
-            let (hs, ht) = (&models[s], &models[s + 1]);
+            let (ca, cb) = (&chains[a], &chains[b]);
             hamiltonian_log_ratio(
                 (temperatures[s], temperatures[s + 1]),
-                (hs.energies(ca).total(), hs.energies(cb).total()),
-                (ht.energies(ca).total(), ht.energies(cb).total()),
+                (ca.energy.total(), models[s].energies(&cb.shell).total()),
+                (models[s + 1].energies(&ca.shell).total(), cb.energy.total()),
             )
         });
         self.follow_slots();
