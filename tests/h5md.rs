@@ -39,6 +39,15 @@ fn the_view_adds_only_its_groups_and_is_replaced_whole() {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let h5 = make_run(dir.path());
+    // `vesica run` added a view at the end: take it away to start from the plain layout.
+    {
+        let f = hdf5::File::open_rw(&h5).unwrap();
+        assert!(
+            f.group("h5md").is_ok(),
+            "a complete run holds the H5MD view"
+        );
+        remove_h5md_view(&f).unwrap();
+    }
     let before = datasets(&h5);
     {
         let f = hdf5::File::open_rw(&h5).unwrap();

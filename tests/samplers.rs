@@ -373,8 +373,12 @@ fn vecs(flat: &[f64]) -> Vec<Vec3> {
 /// code behind `vesica energy`.
 fn totals(scene: &Scene, file: &Path, shells: Vec<(Vec<Vec3>, Vec<u8>)>) -> Vec<f64> {
     let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
+    // Exactly this scene's Hamiltonian for every shell (recompute would otherwise give
+    // shell k the ladder's value k).
+    let mut scene = scene.clone();
+    scene.sampler.parameter_ladder = None;
     let stored = Stored {
-        scene: scene.clone(),
+        scene,
         mesh,
         shells,
         energy: vec![],
@@ -693,6 +697,17 @@ fn theta_c_ladder_energies_are_each_slots_own() {
     run_with_threads(&scene, &out, 2);
     check_ladder_energies(&out, vesica::scene::LadderKey::ThetaC, &[8.0, 8.5, 9.0]);
     check_best(&out, 1);
+    // `vesica energy` recomputes each slot under its own Hamiltonian (it reported a
+    // false mismatch for slots above 0 before).
+    let o = vesica()
+        .args(["energy", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && text.contains("ok: stored and recomputed"),
+        "{text}"
+    );
 }
 
 // ---- the Hamiltonian exchange rule ---------------------------------------------------

@@ -159,6 +159,10 @@ def check_groups(path, work):
     copy = os.path.join(work, "groups.h5")
     shutil.copyfile(path, copy)
     with h5py.File(copy, "a") as f:
+        # Every run now writes its own /best: replace it with a known one.
+        for name in ("best", "population"):
+            if name in f:
+                del f[name]
         g = f.create_group("best")
         g.attrs["step"] = np.int64(1234)
         g.create_dataset("positions", data=np.arange(12.0).reshape(4, 3))

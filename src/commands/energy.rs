@@ -10,7 +10,7 @@ use crate::model::{Material, Model, Term, TERM_NAMES};
 use crate::setup::{resolve_types, with_model, WithModel};
 use crate::state::Shell;
 
-struct Recompute<'a>(&'a Stored);
+struct Recompute<'a>(&'a [(Vec<crate::mesh::Vec3>, Vec<u8>)]);
 
 impl WithModel for Recompute<'_> {
     type Output = Vec<[f64; 5]>;
@@ -19,7 +19,6 @@ impl WithModel for Recompute<'_> {
         model: Model<M, B, L, P>,
     ) -> Self::Output {
         self.0
-            .shells
             .iter()
             .map(|(x, t)| {
                 let e = model.energies(&Shell::new(&model.mesh, x.clone(), t.clone()));
@@ -31,15 +30,33 @@ impl WithModel for Recompute<'_> {
 }
 
 /// Every slot's final energy per term (stretch, bend, line tension, pressure, total),
-/// recomputed from the stored configuration.
+/// recomputed from the stored configuration; with a parameter ladder, slot s under its
+/// own Hamiltonian (the ladder's key set to values[s]).
 pub fn recompute(stored: &Stored, file: &Path) -> Result<Vec<[f64; 5]>, InputError> {
     let types = resolve_types(&stored.scene, &stored.mesh, file)?;
-    Ok(with_model(
-        &stored.scene,
-        stored.mesh.clone(),
-        &types,
-        Recompute(stored),
-    ))
+    let Some(ladder) = &stored.scene.sampler.parameter_ladder else {
+        return Ok(with_model(
+            &stored.scene,
+            stored.mesh.clone(),
+            &types,
+            Recompute(&stored.shells),
+        ));
+    };
+    let mut rows = Vec::with_capacity(stored.shells.len());
+    for (slot, shell) in stored.shells.iter().enumerate() {
+        let mut scene = stored.scene.clone();
+        if let Some(&v) = ladder.values.get(slot) {
+            ladder.key.set(&mut scene, v);
+        }
+        let one = std::slice::from_ref(shell);
+        rows.extend(with_model(
+            &scene,
+            stored.mesh.clone(),
+            &types,
+            Recompute(one),
+        ));
+    }
+    Ok(rows)
 }
 
 /// Prints stored against recomputed energies; exit 1 on a mismatch beyond 1e-9.
