@@ -788,12 +788,24 @@ impl FileState {
         self.rows = None;
         // Flushed above; a failure to close shows in the reopening.
         drop(self.file.take());
-        self.file = Some(
+        // A live SWMR reader holds its lock on the file for as long as one read lasts:
+        // retry the reopening for a while rather than lose the final records to it.
+        let open = || {
             hdf5::File::with_options()
                 .with_fapl(|p| p.libver_v110())
                 .open_rw(&self.path)
-                .map_err(self.h5("the reopened file"))?,
-        );
+        };
+        let mut reopened = open();
+        for _ in 0..100 {
+            match &reopened {
+                Err(e) if e.to_string().contains("lock") => {
+                    std::thread::sleep(Duration::from_millis(50));
+                    reopened = open();
+                }
+                _ => break,
+            }
+        }
+        self.file = Some(reopened.map_err(self.h5("the reopened file"))?);
         self.swmr = false;
         Ok(())
     }
