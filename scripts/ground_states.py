@@ -22,20 +22,23 @@ Methods (each also with `[sampler.hmc]`, "+hmc"):
   plad4    parameter-ladder exchange at one (annealed) temperature, 4 slots, budget/4 each,
            over energy.theta_c_deg (critical scenes) or material.line_tension; spacing
            from pilot runs (see `pilot_ladder`)
-HMC variant: every = 40 sweeps, steps = 100, dt = 0.05 adapted towards acceptance 0.7
-during a burn-in of max(40, sweeps/10) sweeps; the local sweeps are cut so that the total
-sweep-equivalents equal the budget.
+HMC variant: one 100-step trajectory about every 40 sweeps (`plan_sweeps` sets every so
+that the total sweep-equivalents equal the budget), dt = 0.05 adapted towards acceptance
+0.7 during a burn-in of max(every, sweeps/10) sweeps.
 
 Results are cached: one JSON line per finished run in WORK/results.jsonl; rerunning skips
 finished runs, so an interrupted benchmark resumes.
 
     python3 scripts/ground_states.py --vesica /tmp/vesica-bench/vesica \\
-        --work /tmp/gs_bench --out docs/ground_states          # full, ~40 min on 2 cores
-    python3 scripts/ground_states.py --quick --work DIR --out DIR/gs   # ~1-3 min
+        --work /tmp/gs_bench --out docs/ground_states   # all scenes, ~1900 CPU s, 2 at a time
+    python3 scripts/ground_states.py ... --scenes critical --budgets 1250 3536 10000 40000
+    python3 scripts/ground_states.py --quick --work DIR --out DIR/gs   # ~20 CPU s
     python3 scripts/ground_states.py --analyze-only --work DIR --out docs/ground_states
 
-Writes OUT.csv (every run), OUT_table.md (per scene: method x budget) and
-OUT_<scene>.png beside it (or under docs/figures/ when OUT is docs/ground_states).
+Writes OUT.csv (every scored run), the tables (--table, default WORK/ground_states_table.md,
+with a verdict line per method that beats or loses to the anneal at the two largest
+budgets) and ground_states_<scene>.png (--figures, default docs/figures/ for
+docs/ground_states, else beside OUT).
 """
 import argparse
 import concurrent.futures as cf
@@ -43,7 +46,6 @@ import json
 import math
 import os
 import subprocess
-import sys
 import threading
 import time
 
@@ -478,8 +480,9 @@ def run_all(a):
         plan = [
             (s, small_b, list(range(1, a.seeds + 1)), methods_for(s), 3)
             for s in ("critical", "two_component", "line_tension", "control")
+            if s in a.scenes
         ]
-        large = (a.large_budgets, [1, 2, 3], 2)
+        large = (a.large_budgets, [1, 2, 3], 2) if "large" in a.scenes else None
     futs = []
     # scenes are queued one after another; the pool runs a.jobs runs at a time
     calib = {p[0]: b.calibrate(p[0]) for p in plan}
@@ -509,6 +512,8 @@ def main():
     ap.add_argument("--budgets", type=int, nargs="+", default=[1250, 3536, 10000])
     ap.add_argument("--large-budgets", type=int, nargs="+", default=[1250, 3536, 10000])
     ap.add_argument("--large-method", default=None)
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES),
+                    help="which scenes to run (default all)")
     ap.add_argument("--keep", action="store_true", help="keep the .h5 files")
     ap.add_argument("--table", default=None, help="markdown tables (default WORK/ground_states_table.md)")
     ap.add_argument("--figures", default=None, help="figure directory (default docs/figures for docs/ground_states)")
@@ -698,8 +703,26 @@ def analyze(a):
         calib = [r for r in runs if r.get("step_cost")]
         if calib:
             table += ["", f"One HMC leapfrog step = {calib[0]['step_cost']:.3f} sweeps (measured)."]
+        longs = [r for r in scored if r["kind"] == "long"]
+        for lb in sorted({r["budget"] for r in longs}):
+            lr = [r for r in longs if r["budget"] == lb]
+            table.append(
+                f"Long anneals ({lb} sweeps): (E - E_best)/N "
+                + ", ".join(f"{r['e'] - e_best:.3g}" for r in lr)
+                + f", {np.mean([r['cpu'] for r in lr]):.1f} CPU s each."
+            )
+        # verdict: methods whose interval excludes 1 at the two largest budgets
+        top2 = budgets[-2:]
+        for m in methods:
+            if m == "anneal":
+                continue
+            sp = [x["speedup"] for x in summary if x["scene"] == scene and x["method"] == m and x["budget"] in top2]
+            if len(sp) == 2 and all(x and x[2] > 1 for x in sp):
+                table.append(f"- BEATS the anneal at budgets {top2}: {m}")
+            elif len(sp) == 2 and all(x and x[3] < 1 for x in sp):
+                table.append(f"- LOSES to the anneal at budgets {top2} (interval below 1): {m}")
         table.append("")
-        plot_scene(scene, [x for x in summary if x["scene"] == scene], e_best, delta, fig_dir)
+        plot_scene(scene, [x for x in summary if x["scene"] == scene], e_best, delta, fig_dir, longs)
     with open(a.out + ".csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(csv_rows[0].keys()))
         w.writeheader()
@@ -713,14 +736,15 @@ def analyze(a):
     print(f"wrote {a.out}.csv, {tpath}, figures in {fig_dir}")
 
 
-def plot_scene(scene, cells, e_best, delta, fig_dir):
+def plot_scene(scene, cells, e_best, delta, fig_dir, longs=()):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.5, 5))
-    pos = [c["median"] for c in cells if c["median"] > 0] + [c["q3"] for c in cells if c["q3"] > 0]
+    pos = [c["median"] for c in cells if c["median"] > 0] + [c["q1"] for c in cells if c["q1"] > 0]
+    pos += [r["e"] - e_best for r in longs if r["e"] > e_best]
     floor = (min(pos) / 3) if pos else delta / 10
     colours = {}
     for m in dict.fromkeys(c["method"] for c in cells):
@@ -733,6 +757,9 @@ def plot_scene(scene, cells, e_best, delta, fig_dir):
         hi = [max(cs[i]["q3"], floor) - y[i] for i in range(len(cs))]
         ax.errorbar(x, y, yerr=[lo, hi], color=col, ls="--" if m.endswith("+hmc") else "-",
                     marker="s" if m.endswith("+hmc") else "o", capsize=3, label=m)
+    if longs:
+        ax.plot([r["cpu"] for r in longs], [max(r["e"] - e_best, floor) for r in longs], "k*", ms=9,
+                label="long anneals (" + ", ".join(str(b) for b in sorted({r["budget"] for r in longs})) + " sweeps)")
     ax.axhline(delta, color="grey", lw=0.8, ls=":", label="delta (target)")
     ax.set_xscale("log")
     ax.set_yscale("log")

@@ -161,3 +161,52 @@ fn quick_benchmark_tabulates_every_method_at_equal_cost() {
     let after = std::fs::read_to_string(work.join("results.jsonl")).unwrap();
     assert_eq!(before, after, "a rerun repeated finished runs");
 }
+
+/// runs/ground_state.toml holds only the method: under any shell (here a two-type one
+/// with a line tension) it runs, anneals and quenches; on its own it is refused.
+#[test]
+fn recommended_method_runs_as_a_base_under_a_shell() {
+    let dir = tempfile::tempdir().unwrap();
+    let method = Path::new(ROOT).join("runs/ground_state.toml");
+    let scene = dir.path().join("shell.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "base = {:?}\n[mesh]\np = 3\nq = 1\n[material]\nline_tension = 5e-3\n\
+             [[material.types]]\nname = \"hard\"\neps = 2.0\nkappa = 0.05\nfraction = 0.8\n\
+             [[material.types]]\nname = \"soft\"\neps = 2.0\nkappa = 0.001\nfraction = 0.2\n",
+            method.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("o.h5");
+    let o = Command::new(env!("CARGO_BIN_EXE_vesica"))
+        .arg("run")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .args(["--set", "sampler.sweeps=300", "--threads", "1"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{text}");
+    assert!(
+        text.contains("quench slot 0"),
+        "the method quenches: {text}"
+    );
+    assert!(out.exists());
+
+    let o = Command::new(env!("CARGO_BIN_EXE_vesica"))
+        .arg("run")
+        .arg(&method)
+        .arg("-o")
+        .arg(dir.path().join("alone.h5"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "a method without a shell is refused"
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("mesh"));
+}

@@ -196,7 +196,12 @@ fn shipped_scenes_read_and_their_stored_text_is_a_fixed_point() {
     for e in std::fs::read_dir(&dir).unwrap() {
         let path = e.unwrap().path();
         let text = std::fs::read_to_string(&path).unwrap();
-        if path.extension().is_none_or(|x| x != "toml") || text.contains("[grid]") {
+        // a sweep file, or a method meant as a base (no [mesh]: runs/ground_state.toml,
+        // run under a shell by tests/ground_states.rs)
+        if path.extension().is_none_or(|x| x != "toml")
+            || text.contains("[grid]")
+            || !text.lines().any(|l| l.trim() == "[mesh]")
+        {
             continue;
         }
         let s = load(&path, &[]).unwrap_or_else(|e| panic!("{e}")).scene;
