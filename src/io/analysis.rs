@@ -21,8 +21,7 @@ fn bad(file: &Path, msg: impl fmt::Display) -> InputError {
 pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, InputError> {
     let (x, types) = crate::io::reader::read_slot(path, slot)?;
     let (info, p, q) = {
-        let f =
-            hdf5::File::open(path).map_err(|e| bad(path, format!("cannot open as HDF5: {e}")))?;
+        let f = crate::io::reader::VesicaFile::open(path)?.file;
         let int = |name: &str| -> Result<i64, InputError> {
             f.attr(name)
                 .and_then(|a| a.read_scalar::<i64>())

@@ -38,7 +38,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use hdf5::{Hyperslab, Selection, SliceOrIndex};
 
 use super::h5::read_attr_str;
-use super::writer::{FORMAT, FORMAT_VERSION};
 use crate::error::InputError;
 
 /// The file format written by [`export`].
@@ -239,26 +238,8 @@ struct Frames {
 impl Source {
     fn open(path: &Path) -> Result<Source, InputError> {
         fs::metadata(path).map_err(|e| bad(path, format!("cannot read: {e}")))?;
-        let file =
-            hdf5::File::open(path).map_err(|e| bad(path, format!("cannot open as HDF5: {e}")))?;
-        let format = read_attr_str(&file, "format")
-            .map_err(|_| bad(path, "not a vesica file (no `format` attribute)"))?;
-        if format != FORMAT {
-            return Err(bad(
-                path,
-                format!("not a vesica file (format = {format:?})"),
-            ));
-        }
-        let version: i64 = file
-            .attr("format_version")
-            .and_then(|a| a.read_scalar())
-            .map_err(|e| bad(path, format!("not a vesica file (format_version: {e})")))?;
-        if version != FORMAT_VERSION {
-            return Err(bad(
-                path,
-                format!("format_version {version}; this vesica reads {FORMAT_VERSION}"),
-            ));
-        }
+        // Format and version are checked by the one reader of a vesica file.
+        let file = super::reader::VesicaFile::open(path)?.file;
         let tri = file
             .dataset("mesh/triangles")
             .map_err(|e| bad(path, format!("not a vesica file (mesh/triangles: {e})")))?;
