@@ -361,5 +361,6 @@ pub fn run_info(
         }
         .into(),
         tempering,
+        hmc: scene.sampler.hmc.is_some(),
     }
 }

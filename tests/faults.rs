@@ -753,6 +753,7 @@ fn info() -> RunInfo {
         pressure: 0.0,
         sampler: "anneal".into(),
         tempering: false,
+        hmc: false,
     }
 }
 
@@ -775,6 +776,7 @@ fn sample(k: u64) -> Sample {
             .collect(),
         acceptance_displacement: vec![0.5; R],
         acceptance_swap: vec![0.0; R],
+        acceptance_hmc: vec![],
         drift: vec![0.0; R],
         replica: (0..R as i32).collect(),
     }

@@ -288,7 +288,12 @@ fn check_extras(
 }
 
 /// One sample: every slot's fresh energy, drift and acceptance since the last sample.
-fn take_sample(ens: &mut dyn Ensemble, plan: &TemperaturePlan, c: &mut Counters) -> Sample {
+fn take_sample(
+    ens: &mut dyn Ensemble,
+    plan: &TemperaturePlan,
+    c: &mut Counters,
+    info_hmc: bool,
+) -> Sample {
     let readings = ens.read_slots();
     let r = readings.len();
     let mut s = Sample {
@@ -297,6 +302,7 @@ fn take_sample(ens: &mut dyn Ensemble, plan: &TemperaturePlan, c: &mut Counters)
         energies: Vec::with_capacity(r),
         acceptance_displacement: Vec::with_capacity(r),
         acceptance_swap: Vec::with_capacity(r),
+        acceptance_hmc: Vec::with_capacity(r),
         drift: Vec::with_capacity(r),
         replica: Vec::with_capacity(r),
     };
@@ -318,6 +324,9 @@ fn take_sample(ens: &mut dyn Ensemble, plan: &TemperaturePlan, c: &mut Counters)
             .push(rd.stats.displacement.since(&then.displacement).rate());
         s.acceptance_swap
             .push(rd.stats.swap.since(&then.swap).rate());
+        if info_hmc {
+            s.acceptance_hmc.push(rd.stats.hmc.since(&then.hmc).rate());
+        }
         s.drift.push(rd.drift);
         s.replica.push(rd.replica as i32);
     }
@@ -375,7 +384,7 @@ fn drive(
     let mut progress = Reporter::new(opts.progress, sweeps);
 
     if c.done == 0 && c.samples == 0 {
-        writer.sample(take_sample(ens.as_mut(), plan, &mut c));
+        writer.sample(take_sample(ens.as_mut(), plan, &mut c, info.hmc));
         writer.frame(ens.frame(0));
         c.samples = 1;
         c.frames = 1;
@@ -410,7 +419,7 @@ fn drive(
             }
         }
         if triggers.sample.due(done) || done == sweeps {
-            let s = take_sample(ens.as_mut(), plan, &mut c);
+            let s = take_sample(ens.as_mut(), plan, &mut c, info.hmc);
             if let Some(slot) = s.energies.iter().position(|e| !e.total().is_finite()) {
                 // Never let a NaN or an infinity propagate: stop, keep the last good checkpoint.
                 let (term, vertex) = ens.diagnose_non_finite(slot).unwrap_or(("total", 0));

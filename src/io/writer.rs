@@ -58,6 +58,8 @@ pub struct RunInfo {
     pub pressure: f64,
     pub sampler: String,
     pub tempering: bool,
+    /// The chains make HMC trajectories (`/samples/acceptance/hmc`).
+    pub hmc: bool,
 }
 
 impl RunInfo {
@@ -72,6 +74,8 @@ pub struct Sample {
     pub energies: Vec<Energies>,
     pub acceptance_displacement: Vec<f64>,
     pub acceptance_swap: Vec<f64>,
+    /// HMC trajectories accepted per slot since the last sample (empty without HMC).
+    pub acceptance_hmc: Vec<f64>,
     pub drift: Vec<f64>,
     pub replica: Vec<i32>,
 }
@@ -528,6 +532,7 @@ struct Rows {
     energy: Vec<Series>,
     acc_disp: Series,
     acc_swap: Option<Series>,
+    acc_hmc: Option<Series>,
     drift: Series,
     replica: Series,
     frame_step: Series,
@@ -544,6 +549,7 @@ impl Rows {
             + self.replica.next_push_bytes();
         b += self.energy.iter().map(|s| s.next_push_bytes()).sum::<u64>();
         b += self.acc_swap.as_ref().map_or(0, |s| s.next_push_bytes());
+        b += self.acc_hmc.as_ref().map_or(0, |s| s.next_push_bytes());
         b + RECORD_SLACK
     }
 
@@ -664,6 +670,11 @@ impl FileState {
             acc_disp: series::<f64>(&ga, "displacement", &[r], rows, ls)?,
             acc_swap: if info.typed() {
                 Some(series::<f64>(&ga, "swap", &[r], rows, ls)?)
+            } else {
+                None
+            },
+            acc_hmc: if info.hmc {
+                Some(series::<f64>(&ga, "hmc", &[r], rows, ls)?)
             } else {
                 None
             },
@@ -857,6 +868,9 @@ impl FileState {
                     .map_err(bad)?;
                 if let Some(a) = &mut rows.acc_swap {
                     a.push(&s.acceptance_swap).map_err(bad)?;
+                }
+                if let Some(a) = &mut rows.acc_hmc {
+                    a.push(&s.acceptance_hmc).map_err(bad)?;
                 }
                 rows.drift.push(&s.drift).map_err(bad)?;
                 rows.replica.push(&s.replica).map_err(bad)?;
