@@ -22,7 +22,7 @@ q = 3
 eps = 2.0
 fvk = 3000.0
 [sampler]
-sweeps = 12000
+sweeps = 48000
 [sampler.schedule]
 kind = "linear"
 t_start = 1e-3

@@ -202,7 +202,7 @@ q = 3
 eps = 2.0
 fvk = 3000.0
 [sampler]
-sweeps = 12000
+sweeps = 2000000
 [sampler.schedule]
 kind = "linear"
 t_start = 1e-3
@@ -255,6 +255,9 @@ fn package_reads_a_live_swmr_run() {
         .env("PYTHONPATH", Path::new(ROOT).join("python"))
         .output()
         .unwrap();
+    // The run is long (minutes) so that it is still writing whatever the machine's
+    // speed; stop it once the reader is done: SIGINT checkpoints and exits 130.
+    signal(&child, "INT");
     let done = child.wait().unwrap();
     assert!(
         o.status.success(),
@@ -262,5 +265,5 @@ fn package_reads_a_live_swmr_run() {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    assert!(done.success());
+    assert_eq!(done.code(), Some(130), "the interrupted run");
 }
