@@ -278,9 +278,11 @@ def read_result(h5, n):
             out["round_trips"] = int(np.sum(f["exchange/round_trips"][:]))
         if "population" in f:
             p = f["population"]
-            out["families_end"] = int(p["families"][-1])
+            # A run shorter than one temperature step has no step records.
+            out["families_end"] = int(np.unique(p["ancestors"][:]).size)
             out["resamplings"] = int(np.sum(p["resampled"][:]))
-            out["ess_min"] = float(np.min(p["ess"][:]))
+            ess = p["ess"][:]
+            out["ess_min"] = float(np.min(ess)) if ess.size else float(len(p["ancestors"]))
     return out
 
 
