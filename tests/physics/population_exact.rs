@@ -39,30 +39,10 @@ use vesica::sampler::{
 use vesica::setup::stream;
 
 // ---------------------------------------------------------------------------------------
-// The model (as in tests/tempering_exact.rs)
+// The model: tempering_exact's lattice walker, here with clones (Respawn)
 // ---------------------------------------------------------------------------------------
 
-const TOP: u32 = 20;
-const MOVES: usize = 16;
-const JUMP: usize = 3;
-const T_COLD: f64 = 1.0;
-const T_HOT: f64 = 12.0;
-/// Sites 0..LEFT are the left well.
-const LEFT: usize = 5;
-
-fn potential() -> Vec<u32> {
-    let (w, bottom) = (3, 2);
-    let mut u: Vec<u32> = (0..5).map(|x| 4 * x).collect();
-    u.extend([TOP, TOP]);
-    for lev in (bottom + 1..TOP).rev() {
-        u.extend(std::iter::repeat_n(lev, w));
-    }
-    u.extend(std::iter::repeat_n(bottom, w));
-    for lev in bottom + 1..=TOP {
-        u.extend(std::iter::repeat_n(lev, w));
-    }
-    u
-}
+use super::tempering_exact::{potential, JUMP, LEFT, MOVES, TOP, T_COLD, T_HOT};
 
 fn u_static() -> &'static [u32] {
     static U: OnceLock<Vec<u32>> = OnceLock::new();

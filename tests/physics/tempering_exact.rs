@@ -33,19 +33,19 @@ use vesica::sampler::{Chain, ExchangeStats, Tempering};
 // ---------------------------------------------------------------------------------------
 
 /// Highest energy level (barrier top and both outer walls).
-const TOP: u32 = 20;
+pub(super) const TOP: u32 = 20;
 /// Metropolis moves per sweep.
-const MOVES: usize = 16;
+pub(super) const MOVES: usize = 16;
 /// Largest jump of one move, in sites.
-const JUMP: usize = 3;
+pub(super) const JUMP: usize = 3;
 /// Slots, and the geometric ladder's ends.
 const R: usize = 6;
-const T_COLD: f64 = 1.0;
-const T_HOT: f64 = 12.0;
+pub(super) const T_COLD: f64 = 1.0;
+pub(super) const T_HOT: f64 = 12.0;
 
 /// U(x) for every site: left well 0, 4, 8, 12, 16; barrier 20, 20; right well a staircase
 /// 19 .. 3 (three sites per level), bottom 2 (three sites), staircase 3 .. 20.
-fn potential() -> Vec<u32> {
+pub(super) fn potential() -> Vec<u32> {
     let (w, bottom) = (3, 2);
     let mut u: Vec<u32> = (0..5).map(|x| 4 * x).collect();
     u.extend([TOP, TOP]);
@@ -60,7 +60,7 @@ fn potential() -> Vec<u32> {
 }
 
 /// Sites 0..LEFT are the left well (everything left of the barrier).
-const LEFT: usize = 5;
+pub(super) const LEFT: usize = 5;
 
 struct Walker {
     x: usize,
