@@ -135,3 +135,37 @@ fn phase_diagram_and_buckling_curve_draw_real_runs() {
     let csv = std::fs::read_to_string(dir.path().join("curve.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "{csv}");
 }
+
+/// compare_runs.py: a run equals its rerun bit for bit; another seed differs (exit 1).
+#[test]
+fn compare_runs_tells_identical_runs_from_different_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let out = |name: &str, seed: &str| {
+        let p = dir.path().join(name);
+        run_ok(&[
+            "run",
+            scene.to_str().unwrap(),
+            "-o",
+            p.to_str().unwrap(),
+            "-q",
+            "--seed",
+            seed,
+        ]);
+        p.to_str().unwrap().to_string()
+    };
+    let (a, b, c) = (out("a.h5", "1"), out("b.h5", "1"), out("c.h5", "2"));
+    let o = python(&["scripts/compare_runs.py", &a, &b]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains(" 0 differ"));
+    let o = Command::new("python3")
+        .args(["scripts/compare_runs.py", &a, &c])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+}
