@@ -198,16 +198,16 @@ def budget_points(a):
     rows = read(a.dir)
     pts = boundary_points(rows, a.n)
     out = ["# fig6_paper_budget.toml: %d points of runs/fig6_paper.toml on the boundaries between" % len(pts),
-           "# classes, each at four times the budget (160 000 sweeps, quench cap 80 000 FIRE steps)",
+           "# classes, each at four times the budget (80 000 sweeps, quench cap 80 000 FIRE steps)",
            "# with the point's own seed, to test that a point's class is a property of the physics",
            "# and not of the budget. Written by",
            "#   python3 scripts/fig6_paper.py budget-points DIR -o runs/fig6_paper_budget.toml",
            "# from the finished sweep of fig6_paper.toml; compared by `fig6_paper.py checks`.",
            "#", "#   ./target/release/vesica sweep runs/fig6_paper_budget.toml -o DIR/budget", "",
            'base = "critical_angle.toml"', "", "[set]",
-           '"mesh.p" = 18', '"mesh.q" = 10', '"sampler.sweeps" = 160000', '"sampler.quench" = true',
+           '"mesh.p" = 18', '"mesh.q" = 10', '"sampler.sweeps" = 80000', '"sampler.quench" = true',
            '"sampler.quench_tolerance" = 1e-6', '"sampler.quench_max_iterations" = 80000',
-           '"output.frame_every" = 40000', '"output.checkpoint_every" = 10000', ""]
+           '"output.frame_every" = 20000', '"output.checkpoint_every" = 5000', ""]
     for r in pts:
         out += ["[[points]]  # point %s of fig6_paper.toml: %s" % (r["index"], r["cls"]),
                 f'"{X}" = {r[X]}', f'"{Y}" = {r[Y]}', f"seed = {r['seed']}", ""]

@@ -7,11 +7,11 @@
 //!
 //! [`write_atomically`] for files written through `std::fs::File`; [`TempFile`] (with
 //! [`TempFile::persist`]) or [`replace_with`] for files a library must create by path
-//! (HDF5).
+//! (HDF5); [`Staged`] for several files that appear together or not at all.
 
 use std::ffi::OsString;
 use std::fs::File;
-use std::io;
+use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -106,6 +106,50 @@ pub fn write_atomically(
     tmp.persist(path)
 }
 
+/// Several files replaced as one (a trajectory export): each is written to a temporary
+/// beside its target and synced by [`Staged::add`]; [`Staged::commit`] renames them all
+/// into place, in order, once every one is complete. Dropped before the commit (an error
+/// on the way), it removes every temporary: no target is touched.
+#[derive(Debug, Default)]
+pub struct Staged {
+    files: Vec<(TempFile, PathBuf)>,
+}
+
+impl Staged {
+    pub fn new() -> Staged {
+        Staged::default()
+    }
+
+    /// Writes `target`'s new content (through a buffer) to a new synced temporary file.
+    pub fn add(
+        &mut self,
+        target: &Path,
+        f: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+    ) -> io::Result<()> {
+        let tmp = TempFile::beside(target);
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(tmp.path())?;
+        let mut w = BufWriter::with_capacity(1 << 16, file);
+        f(&mut w)?;
+        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        self.files.push((tmp, target.to_path_buf()));
+        Ok(())
+    }
+
+    /// Renames every file into place, in order, and returns the targets. On an error
+    /// the files renamed so far stay, the others' temporaries are removed.
+    pub fn commit(self) -> io::Result<Vec<PathBuf>> {
+        let mut written = Vec::with_capacity(self.files.len());
+        for (tmp, target) in self.files {
+            tmp.persist(&target)?;
+            written.push(target);
+        }
+        Ok(written)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,6 +195,33 @@ mod tests {
         assert!(write_atomically(&dir, |f| f.write_all(b"new")).is_err());
         assert_eq!(names(d.path()), ["a.csv", "sub"]);
         assert_eq!(names(&dir), ["x"]);
+    }
+
+    #[test]
+    fn staged_files_appear_together_or_not_at_all() {
+        let d = tempfile::tempdir().unwrap();
+        let (a, b) = (d.path().join("f_0.vtp"), d.path().join("f.pvd"));
+        std::fs::write(&a, b"old").unwrap();
+        // A failure after one file was staged: the old target stays, no temporary is left.
+        let mut s = Staged::new();
+        s.add(&a, |w| w.write_all(b"frame")).unwrap();
+        assert!(s.add(&b, |_| Err(io::Error::other("disk full"))).is_err());
+        drop(s);
+        assert_eq!(names(d.path()), ["f_0.vtp"]);
+        assert_eq!(std::fs::read(&a).unwrap(), b"old");
+        let mut s = Staged::new();
+        s.add(&a, |w| w.write_all(b"frame")).unwrap();
+        s.add(&b, |w| w.write_all(b"collection")).unwrap();
+        assert_eq!(
+            names(d.path()).len(),
+            3,
+            "the targets are untouched until the commit"
+        );
+        assert_eq!(std::fs::read(&a).unwrap(), b"old");
+        assert_eq!(s.commit().unwrap(), vec![a.clone(), b.clone()]);
+        assert_eq!(names(d.path()), ["f.pvd", "f_0.vtp"]);
+        assert_eq!(std::fs::read(&a).unwrap(), b"frame");
+        assert_eq!(std::fs::read(&b).unwrap(), b"collection");
     }
 
     #[test]

@@ -20,7 +20,7 @@ use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::path::{Component, Path, PathBuf};
 
-use super::export::{commit, stage};
+use super::atomic::Staged;
 use super::h5::read_attr_str;
 use super::writer::FORMAT;
 use crate::error::InputError;
@@ -321,10 +321,12 @@ pub fn write_xdmf(h5: &Path, xdmf: &Path) -> Result<(), InputError> {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let text = render(&layout, rel, &name);
-    let staged = stage(xdmf, |w: &mut dyn Write| -> io::Result<()> {
-        w.write_all(text.as_bytes())
-    })?;
-    commit(vec![staged])?;
+    let cannot = |e: io::Error| InputError(format!("{}: cannot write: {e}", xdmf.display()));
+    let mut staged = Staged::new();
+    staged
+        .add(xdmf, |w: &mut dyn Write| w.write_all(text.as_bytes()))
+        .map_err(cannot)?;
+    staged.commit().map_err(cannot)?;
     Ok(())
 }
 
