@@ -2,7 +2,12 @@
 # Reproduces the paper's figures as documented in docs/reproduce.md: runs the bundled
 # scenes (scaled down where the full run would take days here) and renders them into
 # docs/figures/. About 6 minutes on 2 cores. Usage: scripts/reproduce.sh [FIGURE...]
-# with FIGURE among fig1 fig3 fig4 fig6 fig7 curve (default: all).
+# with FIGURE among fig1 fig3 fig4 fig6 fig7 curve (default: all of these), or
+# fig6_paper: the paper-scale Fig. 6 ((18,10), N = 6042; hours here, see
+# docs/reproduce.md), which is never part of the default. Its sweeps live in
+# FIG6_DIR (default $OUT/fig6_paper); every point already complete there is skipped, so
+# on a finished directory it only redraws; NORUN=1 never runs a point (it fails if the
+# sweeps are not complete).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 V=target/release/vesica
@@ -11,7 +16,7 @@ FIG=docs/figures
 mkdir -p "$OUT" "$FIG"
 [ -x "$V" ] || cargo build --release
 figs=("$@")
-has() { [ ${#figs[@]} -eq 0 ] && return 0; for f in "${figs[@]}"; do [ "$f" = "$1" ] && return 0; done; return 1; }
+has() { [ ${#figs[@]} -eq 0 ] && [ "$1" != fig6_paper ] && return 0; for f in "${figs[@]}"; do [ "$f" = "$1" ] && return 0; done; return 1; }
 snap() { python3 scripts/snapshot.py "$1" -o "$2"; }
 timed() { local t0=$SECONDS; "$@"; echo "  ($((SECONDS - t0)) s: $*)"; }
 
@@ -57,5 +62,28 @@ for a, i, t in zip(ax, [0, 3, 6, 8], titles):
 fig.tight_layout()
 fig.savefig(out, dpi=80)
 PY
+fi
+if has fig6_paper; then
+  D=${FIG6_DIR:-$OUT/fig6_paper}
+  sweep() { # sweep FILE DIR: run the missing points (all skipped on a finished directory)
+    if [ "${NORUN:-0}" = 1 ]; then
+      [ -f "$2/summary.csv" ] || { echo "NORUN=1 but $2/summary.csv is missing" >&2; exit 2; }
+    else
+      timed $V sweep "$1" -o "$2"
+    fi
+  }
+  sweep runs/fig6_paper.toml "$D/main"
+  sweep runs/fig6_paper_seeds.toml "$D/seeds"
+  sweep runs/fig6_paper_budget.toml "$D/budget"
+  sweep runs/fig6_paper_25_0.toml "$D/achiral"
+  cp "$D/main/summary.csv" "$FIG/fig6_paper.csv"
+  cp "$D/achiral/summary.csv" "$FIG/fig6_paper_25_0.csv"
+  python3 scripts/fig6_paper.py diagram "$D/main" -o "$FIG/fig6_paper.png" \
+    --title "(18,10), N = 6042: 195 points, anneal 20 000 sweeps + quench"
+  python3 scripts/fig6_paper.py diagram "$D/achiral" -o "$FIG/fig6_paper_25_0.png" \
+    --title "(25,0), N = 6252: 35 points, anneal 20 000 sweeps + quench"
+  python3 scripts/fig6_paper.py montage "$D/main" -o "$FIG/fig6_paper_montage.png"
+  python3 scripts/fig6_paper.py checks "$D/main" --seeds "$D/seeds" --budget "$D/budget" \
+    --achiral "$D/achiral" > "$FIG/fig6_paper_checks.md"
 fi
 echo "figures in $FIG"

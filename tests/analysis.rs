@@ -70,6 +70,54 @@ fn sphere_is_a_sphere() {
 
 /// The (6,0) triangulation left on the flat faces of an icosahedron: 20 faces of 36
 /// triangles, 30 straight ridges of 6 edges at the exact dihedral angle, 12 corners.
+/// A round shell made of small flat facets (the (18,10) lattice pushed radially onto the
+/// 320 planes tangent at the face centres of a (4,0) icosadeltahedron) is nearly as
+/// round as a sphere by the asphericity, but it has a ridge network: not a sphere.
+#[test]
+fn faceted_round_shell_is_not_a_sphere() {
+    let mesh = Mesh::icosadeltahedron(18, 10);
+    let coarse = Mesh::icosadeltahedron(4, 0);
+    let planes: Vec<(Vec3, f64)> = coarse
+        .triangles
+        .iter()
+        .map(|t| {
+            let c = (coarse.positions[t[0] as usize]
+                + coarse.positions[t[1] as usize]
+                + coarse.positions[t[2] as usize])
+                / 3.0;
+            (c.normalize(), c.norm() / coarse.radius)
+        })
+        .collect();
+    // The boundary of the intersection of the half-spaces n.x <= d along each ray.
+    let faceted: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .map(|v| {
+            let u = v.normalize();
+            let t = planes
+                .iter()
+                .filter(|(n, _)| n.dot(&u) > 0.0)
+                .map(|(n, d)| d / n.dot(&u))
+                .fold(f64::INFINITY, f64::min);
+            u * t * mesh.radius
+        })
+        .collect();
+    let r = analyze(&mesh, &faceted, &[], &info());
+    assert!(
+        r.asphericity < 5e-5,
+        "A = {:e}: the test needs a round shell",
+        r.asphericity
+    );
+    assert!(
+        r.ridge_length > 0.5 * r.geodesic_length,
+        "ridges {} of {}",
+        r.ridge_length,
+        r.geodesic_length
+    );
+    assert!(r.mean_curvature_ratio < 3.0);
+    assert_eq!(r.shape_class, "irregular polyhedron", "{}", r.class_reason);
+}
+
 #[test]
 fn flat_icosahedron_is_sharp() {
     let mesh = Mesh::icosadeltahedron_flat(6, 0);

@@ -22,19 +22,27 @@ pub fn classify(r: &Report) -> (&'static str, String) {
             ),
         );
     }
-    if r.asphericity < CLASS_SPHERE_ASPHERICITY {
+    let smooth = r.ridge_length < CLASS_RIDGE_MIN_LENGTH * r.geodesic_length;
+    if r.asphericity < CLASS_SPHERE_ASPHERICITY && smooth {
         return (
             "sphere",
             format!(
-                "asphericity {:.3e} < {CLASS_SPHERE_ASPHERICITY:.0e}",
-                r.asphericity
+                "asphericity {:.3e} < {CLASS_SPHERE_ASPHERICITY:.0e} and ridge length {:.1} < {CLASS_RIDGE_MIN_LENGTH} of the geodesics' {:.1}",
+                r.asphericity, r.ridge_length, r.geodesic_length
             ),
         );
     }
-    let base = format!(
-        "not crumpled (mean_curvature_ratio {:.3}), not a sphere (asphericity {:.3e})",
-        r.mean_curvature_ratio, r.asphericity
-    );
+    let base = if smooth {
+        format!(
+            "not crumpled (mean_curvature_ratio {:.3}), not a sphere (asphericity {:.3e})",
+            r.mean_curvature_ratio, r.asphericity
+        )
+    } else {
+        format!(
+            "not crumpled (mean_curvature_ratio {:.3}), not a sphere (asphericity {:.3e}, ridge length {:.1})",
+            r.mean_curvature_ratio, r.asphericity, r.ridge_length
+        )
+    };
     let twenty = (CLASS_FACETS_MIN..=CLASS_FACETS_MAX).contains(&r.large_facet_count);
     let mut irregular = Vec::new();
     if r.ridge_junctions_off_defects >= CLASS_IRREGULAR_JUNCTIONS {

@@ -43,9 +43,15 @@
 //!    brings annealed icosahedra to 1.0-1.6, the faceted critical-angle shell to 2.1,
 //!    while a shell rough at the lattice scale has curvature of both signs everywhere
 //!    (T = 1: 13.9).
-//! 2. **sphere**: asphericity < 5e-5. The paper finds the shell spherical below
-//!    gamma ~ 150 and buckled from ~200; annealed (12,3) shells give A = 2.7e-5 at
-//!    gamma = 170, 7.5e-5 at 250 and 3.9e-4 at 500.
+//! 2. **sphere**: asphericity < 5e-5 and no ridges (total ridge length < 10% of the 30
+//!    geodesics). The paper finds the shell spherical below gamma ~ 150 and buckled
+//!    from ~200; annealed (12,3) shells give A = 2.7e-5 at gamma = 170, 7.5e-5 at 250
+//!    and 3.9e-4 at 500; (18,10) shells (runs/fig6_calibration.toml) 1.4e-6 at 100 and
+//!    1.8e-5 at 170. The ridge condition came with Fig. 6 at N = 6042: with theta_c at
+//!    or below the sphere angle, low-gamma shells stay round (A 2e-5 - 4e-5) but break
+//!    into hundreds of small flat facets with sharp folds between them (ridge length
+//!    2.7 - 2.8 times the geodesics', 260 - 290 ridge junctions), a faceted shell that
+//!    the asphericity alone called a sphere; they are irregular polyhedra by rule 3.
 //! 3. **irregular polyhedron**, if any of:
 //!    - (a) >= 3 ridge junctions away from the defects (corners that are not defects);
 //!    - (b) ridges (total length >= 10% of the 30 geodesics) of which less than 60%
@@ -139,7 +145,7 @@ pub const CLASS_SHARP_CORNER: f64 = 5.5;
 pub const CLASS_CRITERIA: &str = "\
 theta_s = sphere_angle_deg; the first rule that applies:
 1 crumpled: mean_curvature_ratio >= 3 or inverted_fraction >= 0.02 (convex shells: >= 1; sphere 1, icosahedron 1.05)
-2 sphere: asphericity < 5e-5 (paper: spherical below gamma ~ 150; (12,3) anneals: 2.7e-5 at gamma 170, 7.5e-5 at 250)
+2 sphere: asphericity < 5e-5 and ridge_length < 0.1 geodesic_length (paper: spherical below gamma ~ 150; (12,3) anneals: 2.7e-5 at gamma 170, 7.5e-5 at 250)
 3 irregular polyhedron if any of: (a) ridge_junctions_off_defects >= 3; (b) ridge_length >= 0.1 geodesic_length and ridge_on_geodesics < 0.6; (c) large_facet_count > 24; (d) defects_at_corners < 10 and large_facet_count outside 16-24 (paper: critical-angle bending)
 4 icosahedron otherwise:
 4a sharp icosahedron: corner_sharpness >= 5.5 and large_facet_count 16-24 (paper: gamma > ~2000)
