@@ -67,9 +67,9 @@ pub fn classify(r: &Report) -> (&'static str, String) {
             r.large_facet_count
         ));
     }
-    if r.defects_at_corners < CLASS_ICOSAHEDRON_CORNERS && !twenty {
+    if r.defects_at_corners < CLASS_ICOSAHEDRON_CORNERS && !twenty && !smooth {
         irregular.push(format!(
-            "(d) {} defects at corners < {CLASS_ICOSAHEDRON_CORNERS} and {} large facets (not {CLASS_FACETS_MIN}-{CLASS_FACETS_MAX})",
+            "(d) {} defects at corners < {CLASS_ICOSAHEDRON_CORNERS}, {} large facets (not {CLASS_FACETS_MIN}-{CLASS_FACETS_MAX}) and ridges",
             r.defects_at_corners, r.large_facet_count
         ));
     }
@@ -86,11 +86,11 @@ pub fn classify(r: &Report) -> (&'static str, String) {
         r.ridge_junctions_off_defects,
         100.0 * r.ridge_on_geodesics
     );
-    if r.corner_sharpness >= CLASS_SHARP_CORNER && twenty {
+    if r.corner_sharpness >= CLASS_SHARP_CORNER {
         (
             "sharp icosahedron",
             format!(
-                "{ico}; corner_sharpness {:.2} >= {CLASS_SHARP_CORNER} and {CLASS_FACETS_MIN}-{CLASS_FACETS_MAX} large facets",
+                "{ico}; corner_sharpness {:.2} >= {CLASS_SHARP_CORNER}",
                 r.corner_sharpness
             ),
         )
@@ -98,7 +98,7 @@ pub fn classify(r: &Report) -> (&'static str, String) {
         (
             "smooth icosahedron",
             format!(
-                "{ico}; not sharp: corner_sharpness {:.2} (sharp: >= {CLASS_SHARP_CORNER} with {CLASS_FACETS_MIN}-{CLASS_FACETS_MAX} large facets)",
+                "{ico}; not sharp: corner_sharpness {:.2} < {CLASS_SHARP_CORNER}",
                 r.corner_sharpness
             ),
         )

@@ -36,13 +36,17 @@
 //! Decided in this order, the first that applies ([`CLASS_CRITERIA`] is the same text,
 //! written into every report):
 //!
-//! 1. **crumpled**: `mean_curvature_ratio` >= 3 or `inverted_fraction` >= 2%. The ratio
+//! 1. **crumpled**: `mean_curvature_ratio` >= 3.5 or `inverted_fraction` >= 2%. The ratio
 //!    is sum_e l_e theta_e / (8 pi R_A), the total (unsigned) mean curvature over that of
 //!    the sphere of equal area; Minkowski's inequality makes it >= 1 for convex shells
 //!    (1 for the sphere, 1.05 for the icosahedron); lattice-scale zig-zag along ridges
 //!    brings annealed icosahedra to 1.0-1.6, the faceted critical-angle shell to 2.1,
 //!    while a shell rough at the lattice scale has curvature of both signs everywhere
-//!    (T = 1: 13.9).
+//!    (T = 1: 13.9). The threshold was 3 until Fig. 6 at N = 6042 put measured shapes
+//!    into the gap between 2.1 and 13.9 (docs/reproduce.md): critical-angle shells at
+//!    3.0 - 3.3 are polyhedra with large flat facets whose defects alone are crumpled
+//!    pockets (gamma 1000 - 31620, theta_c 4 - 10 degrees), those from 3.6 up are folded
+//!    all over (theta_c 1 - 4 degrees); 3.5 separates the two.
 //! 2. **sphere**: asphericity < 5e-5 and no ridges (total ridge length < 10% of the 30
 //!    geodesics). The paper finds the shell spherical below gamma ~ 150 and buckled
 //!    from ~200; annealed (12,3) shells give A = 2.7e-5 at gamma = 170, 7.5e-5 at 250
@@ -57,18 +61,27 @@
 //!    - (b) ridges (total length >= 10% of the 30 geodesics) of which less than 60%
 //!      lie on the defect-to-defect geodesics (chance: ~35% on (12,3));
 //!    - (c) more than 24 large facets;
-//!    - (d) fewer than 10 defects at corners and not 16-24 large facets.
+//!    - (d) fewer than 10 defects at corners and not 16-24 large facets, on a shell with
+//!      ridges (ridge length >= 10% of the geodesics). A smooth shell without ridges is
+//!      not a polyhedron at all: on (18,10) a Seung-Nelson shell just past buckling
+//!      (gamma = 250: A 6.3e-5, no crease, one-ring enrichment below 1.25 at every
+//!      defect, because a finer mesh's one-ring is a smaller share of the buckled cap)
+//!      was an "irregular polyhedron" by (d) alone; it is a smooth icosahedron.
 //!
 //!    The critical-angle regime (paper Fig. 7): folds that do not follow the lines
 //!    between defects, more facets than 20.
 //! 4. **icosahedron** otherwise (its curvature sits at the defects, its ridges on the
 //!    lines between them):
 //!    - **sharp icosahedron** if `corner_sharpness` >= 5.5 (the sharpest crease next to
-//!      the median defect, in theta_s) and 16-24 large facets. Calibrated to put the
-//!      boundary at the paper's gamma ~ 2000: annealed (12,3) shells give 4.8 at
-//!      gamma = 1500, 5.5 at 2000, 8.6 at 3500, 14.6 at 20000; an exact icosahedron's
-//!      crease is 41.8 degrees, so it counts as sharp on meshes with theta_s < 7.6
-//!      degrees ((6,0) and finer: 6.3).
+//!      the median defect, in theta_s). Calibrated to put the boundary at the paper's
+//!      gamma ~ 2000: annealed (12,3) shells give 4.8 at gamma = 1500, 5.5 at 2000, 8.6
+//!      at 3500, 14.6 at 20000; (18,10) shells (runs/fig6_calibration.toml) 4.4 at 1500,
+//!      5.2 at 2000, 7.0 at 3500, 13.7 at 10000: the same boundary. An exact
+//!      icosahedron's crease is 41.8 degrees, so it counts as sharp on meshes with
+//!      theta_s < 7.6 degrees ((6,0) and finer: 6.3). Until Fig. 6 at N = 6042 this also
+//!      asked for 16-24 large facets; critical-angle icosahedra at gamma >= 3000 with
+//!      corners 30 - 60 theta_s sharp have ridges with gaps (or crumpled corners) that
+//!      merge faces, 1 - 15 large facets, and were called smooth.
 //!    - **smooth icosahedron** otherwise (the paper's buckled regime, gamma 200-1500).
 //!
 //! A defect is "at a corner" when the angle deficit (discrete Gaussian curvature) of its
@@ -95,8 +108,8 @@
 //! ridge junctions off the defects, 47% of the ridge length on the geodesics: irregular
 //! polyhedron. A constant-T = 1 run: mean-curvature ratio 13.9: crumpled. The coarse
 //! (6,3) shell of tests/analysis.rs at gamma = 3500 (20 000 sweeps): corner sharpness
-//! 7.6 but only 9 large facets (several ridges between faces stay below 1.5 theta_s):
-//! smooth icosahedron.
+//! 7.6 with only 9 large facets (several ridges between faces stay below 1.5 theta_s):
+//! a sharp icosahedron since the facet count left the rule (it was called smooth).
 
 mod classify;
 mod measure;
@@ -125,11 +138,17 @@ pub const MIN_FACET_TRIANGLES: usize = 6;
 pub const LARGE_FACET_FACE_FRACTION: f64 = 0.25;
 /// Half-width of the band around each defect-to-defect geodesic, in mean edge lengths.
 pub const GEODESIC_BAND_WIDTH: f64 = 0.75;
+/// ... but at least this fraction of `<R>`: where a ridge runs beside its geodesic is a
+/// property of the continuum shape, so on fine meshes the band scales with the shell.
+/// 0.065 <R> is 0.74 edge lengths on (12,3), where the band was calibrated, and 1.3 on
+/// (18,10), where 0.75 edge lengths put only 44% of a Seung-Nelson gamma = 1500
+/// icosahedron's ridges on its geodesics (runs/fig6_calibration.toml).
+pub const GEODESIC_BAND_RADIUS: f64 = 0.065;
 /// A ridge junction is "at a defect" when one of its vertices is within this distance
 /// of a defect, in units of `<R>` (but at least two mean edge lengths).
 pub const JUNCTION_DEFECT_RADIUS: f64 = 0.2;
 
-pub const CLASS_CRUMPLED_CURVATURE: f64 = 3.0;
+pub const CLASS_CRUMPLED_CURVATURE: f64 = 3.5;
 pub const CLASS_CRUMPLED_INVERTED: f64 = 0.02;
 pub const CLASS_SPHERE_ASPHERICITY: f64 = 5e-5;
 pub const CLASS_CORNER_ENRICHMENT: f64 = 1.25;
@@ -144,13 +163,13 @@ pub const CLASS_SHARP_CORNER: f64 = 5.5;
 /// The classification rules as written into every report.
 pub const CLASS_CRITERIA: &str = "\
 theta_s = sphere_angle_deg; the first rule that applies:
-1 crumpled: mean_curvature_ratio >= 3 or inverted_fraction >= 0.02 (convex shells: >= 1; sphere 1, icosahedron 1.05)
+1 crumpled: mean_curvature_ratio >= 3.5 or inverted_fraction >= 0.02 (convex shells: >= 1; sphere 1, icosahedron 1.05)
 2 sphere: asphericity < 5e-5 and ridge_length < 0.1 geodesic_length (paper: spherical below gamma ~ 150; (12,3) anneals: 2.7e-5 at gamma 170, 7.5e-5 at 250)
-3 irregular polyhedron if any of: (a) ridge_junctions_off_defects >= 3; (b) ridge_length >= 0.1 geodesic_length and ridge_on_geodesics < 0.6; (c) large_facet_count > 24; (d) defects_at_corners < 10 and large_facet_count outside 16-24 (paper: critical-angle bending)
+3 irregular polyhedron if any of: (a) ridge_junctions_off_defects >= 3; (b) ridge_length >= 0.1 geodesic_length and ridge_on_geodesics < 0.6; (c) large_facet_count > 24; (d) defects_at_corners < 10 and large_facet_count outside 16-24 and ridge_length >= 0.1 geodesic_length (paper: critical-angle bending)
 4 icosahedron otherwise:
-4a sharp icosahedron: corner_sharpness >= 5.5 and large_facet_count 16-24 (paper: gamma > ~2000)
+4a sharp icosahedron: corner_sharpness >= 5.5 (paper: gamma > ~2000)
 4b smooth icosahedron: otherwise (paper: gamma 200-1500)
-facets: regions joined across edges of dihedral < 1.5 theta_s, large = area >= area/80; ridges: dihedral > 4 theta_s; defect at a corner: defect_curvature_enrichment >= 1.25";
+geodesic band: within max(0.75 l, 0.065 <R>) of a defect-to-defect geodesic; facets: regions joined across edges of dihedral < 1.5 theta_s, large = area >= area/80; ridges: dihedral > 4 theta_s; defect at a corner: defect_curvature_enrichment >= 1.25";
 
 /// What the run says about the shell (all optional for constructed shapes).
 #[derive(Debug, Clone, Default)]

@@ -108,7 +108,8 @@ pub struct Report {
     pub geodesic_length: f64,
     /// Fraction of their interior vertices that touch a ridge edge.
     pub geodesic_ridge_coverage: f64,
-    /// The band: edges whose midpoint is within GEODESIC_BAND_WIDTH x l of a geodesic.
+    /// The band: edges whose midpoint is within max(GEODESIC_BAND_WIDTH x l,
+    /// GEODESIC_BAND_RADIUS x <R>) of a geodesic.
     /// Its share of the edge length (what a uniform spread would put there), of the
     /// bending energy sum (1 - cos theta), and of the ridge length.
     pub geodesic_band_fraction: f64,

@@ -168,7 +168,10 @@ pub fn analyze_with(
         .iter()
         .map(|&[a, b]| shortest_path(mesh, x, a, b))
         .collect();
-    let band = near_paths(mesh, x, &paths, th.geodesic_band_width * mean_edge_length);
+    // In edge lengths on coarse meshes, in units of <R> on fine ones (see GEODESIC_BAND_RADIUS).
+    let half_width =
+        (th.geodesic_band_width * mean_edge_length).max(GEODESIC_BAND_RADIUS * mean_radius);
+    let band = near_paths(mesh, x, &paths, half_width);
     let in_band = |w: &dyn Fn(usize) -> f64| {
         let (mut inside, mut all) = (0.0, 0.0);
         for (e, &near) in band.iter().enumerate() {
