@@ -162,7 +162,7 @@ def montage(a):
                          fontsize=9)
             ax.axis("off")
     fig.tight_layout()
-    fig.savefig(a.output, dpi=90)
+    fig.savefig(a.output, dpi=90, bbox_inches="tight")
     print(f"{a.output}: " + "; ".join(f"{c}: point {pick[c]['index']}" for c in shown))
 
 
