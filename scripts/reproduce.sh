@@ -85,5 +85,30 @@ if has fig6_paper; then
   python3 scripts/fig6_paper.py montage "$D/main" -o "$FIG/fig6_paper_montage.png"
   python3 scripts/fig6_paper.py checks "$D/main" --seeds "$D/seeds" --budget "$D/budget" \
     --achiral "$D/achiral" > "$FIG/fig6_paper_checks.md"
+  # The same two points on the chiral and the achiral shell (gamma 10 000, theta_c 25 and 6).
+  python3 - "$D" "$FIG/fig6_paper_chirality.png" <<'PY'
+import os, sys, tempfile
+sys.path.insert(0, "python")
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.image as im
+import matplotlib.pyplot as plt
+import vesica
+d, out = sys.argv[1], sys.argv[2]
+items = [("main/point_162.h5", "(18,10), gamma 10000, theta_c 25: sharp icosahedron"),
+         ("achiral/point_029.h5", "(25,0), gamma 10000, theta_c 25: sharp icosahedron"),
+         ("main/point_156.h5", "(18,10), gamma 10000, theta_c 6: irregular polyhedron"),
+         ("achiral/point_027.h5", "(25,0), gamma 10000, theta_c 6: irregular polyhedron")]
+fig, ax = plt.subplots(1, 4, figsize=(16, 4.6))
+with tempfile.TemporaryDirectory() as t:
+    for a, (f, title) in zip(ax, items):
+        p = os.path.join(t, "x.png")
+        vesica.open(os.path.join(d, f)).snapshot(out=p, title="")
+        a.imshow(im.imread(p))
+        a.set_title(title, fontsize=9)
+        a.axis("off")
+fig.tight_layout()
+fig.savefig(out, dpi=80, bbox_inches="tight")
+PY
 fi
 echo "figures in $FIG"
