@@ -15,7 +15,8 @@ impl InputError {
 }
 
 /// Why a command did not finish: bad input (exit 2), a failure while running (exit 1),
-/// or an interrupt that left a checkpoint (exit 130).
+/// an interrupt that left a checkpoint (exit 130), or the wall-time limit of
+/// `--max-hours`, which left one too (exit [`EXIT_TIME_LIMIT`]).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     #[error(transparent)]
@@ -28,4 +29,14 @@ pub enum RunError {
         checkpoint: PathBuf,
         done: u64,
     },
+    #[error("time limit of --max-hours {hours} reached after {done} sweeps; checkpoint {checkpoint:?}; continue with `vesica resume {output:?}`")]
+    TimeLimit {
+        output: PathBuf,
+        checkpoint: PathBuf,
+        done: u64,
+        hours: f64,
+    },
 }
+
+/// The exit code of a run stopped by `--max-hours` (checkpointed: `vesica resume` goes on).
+pub const EXIT_TIME_LIMIT: u8 = 3;

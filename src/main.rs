@@ -5,8 +5,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use vesica::commands::{self, RunArgs};
-use vesica::error::RunError;
+use vesica::commands::{self, ResumeArgs, RunArgs};
+use vesica::error::{RunError, EXIT_TIME_LIMIT};
 
 #[derive(Parser)]
 #[command(
@@ -43,6 +43,9 @@ enum Command {
         /// No progress output.
         #[arg(short, long)]
         quiet: bool,
+        /// Checkpoint and stop (exit 3) before this process has run H hours (at 99% of H).
+        #[arg(long, value_name = "H")]
+        max_hours: Option<f64>,
     },
     /// Continue an interrupted run from the checkpoint beside its output file.
     Resume {
@@ -53,6 +56,12 @@ enum Command {
         threads: Option<usize>,
         #[arg(short, long)]
         quiet: bool,
+        /// Checkpoint and stop (exit 3) before this process has run H hours (at 99% of H).
+        #[arg(long, value_name = "H")]
+        max_hours: Option<f64>,
+        /// Continue a complete run at constant temperature for SWEEPS more sweeps.
+        #[arg(long, value_name = "SWEEPS")]
+        extend: Option<u64>,
     },
     /// Recompute the final energies stored in an output file and compare.
     Energy { file: PathBuf },
@@ -166,6 +175,10 @@ fn main() -> ExitCode {
             eprintln!("vesica: {e}");
             ExitCode::from(130)
         }
+        Err(e @ RunError::TimeLimit { .. }) => {
+            eprintln!("vesica: {e}");
+            ExitCode::from(EXIT_TIME_LIMIT)
+        }
     }
 }
 
@@ -179,6 +192,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             set,
             force,
             quiet,
+            max_hours,
         } => commands::run(RunArgs {
             scene,
             output,
@@ -187,12 +201,21 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             set,
             force,
             quiet,
+            max_hours,
         }),
         Command::Resume {
             output,
             threads,
             quiet,
-        } => commands::resume(output, threads, quiet),
+            max_hours,
+            extend,
+        } => commands::resume(ResumeArgs {
+            output,
+            threads,
+            quiet,
+            max_hours,
+            extend,
+        }),
         Command::Export {
             file,
             format,

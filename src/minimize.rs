@@ -65,6 +65,19 @@ pub fn quench<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     shell: &mut Shell,
     opts: &QuenchOptions,
 ) -> QuenchReport {
+    quench_watched(model, shell, opts, |_, _| true).expect("never stopped")
+}
+
+/// [`quench`], calling `watch(steps, max_force)` after every FIRE step (and once before
+/// the first): returning false stops the quench at once and gives None, the shell left
+/// part-way (callers quench a copy). The watcher only observes: a quench that is never
+/// stopped gives bitwise the same result as [`quench`].
+pub fn quench_watched<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
+    model: &Model<M, B, L, P>,
+    shell: &mut Shell,
+    opts: &QuenchOptions,
+    mut watch: impl FnMut(u64, f64) -> bool,
+) -> Option<QuenchReport> {
     let mesh = &*model.mesh;
     let n = shell.x.len();
     shell.refresh_normals(mesh);
@@ -84,6 +97,9 @@ pub fn quench<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     let mut alpha = ALPHA_START;
     let mut since_uphill: u32 = 0;
     let mut iterations = 0u64;
+    if !watch(iterations, max_force) {
+        return None;
+    }
 
     while max_force > opts.force_tolerance && iterations < opts.max_iterations {
         iterations += 1;
@@ -145,6 +161,9 @@ pub fn quench<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
         }
         model.gradient(shell, &mut grad, &mut scratch);
         max_force = max_norm(&grad);
+        if !watch(iterations, max_force) {
+            return None;
+        }
     }
 
     let converged_here = max_force <= opts.force_tolerance;
@@ -157,11 +176,11 @@ pub fn quench<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
         model.gradient(shell, &mut grad, &mut scratch);
         max_force = max_norm(&grad);
     }
-    QuenchReport {
+    Some(QuenchReport {
         energy_before,
         energy_after: energy,
         max_force,
         iterations,
         converged: max_force <= opts.force_tolerance,
-    }
+    })
 }

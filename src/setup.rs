@@ -364,3 +364,79 @@ pub fn run_info(
         hmc: scene.sampler.hmc.is_some(),
     }
 }
+
+/// Vertices of the (p,q) icosadeltahedron: 10 T + 2 with T = p^2 + pq + q^2.
+pub fn vertex_count(p: u32, q: u32) -> u64 {
+    let (p, q) = (u64::from(p), u64::from(q));
+    10 * (p * p + p * q + q * q) + 2
+}
+
+/// Bytes a run holds at its peak, for each vertex of each replica (measured: see
+/// `memory_estimate`).
+pub const BYTES_PER_REPLICA_VERTEX: u64 = 600;
+/// What a run holds whatever its size (the program, HDF5, the mesh of a small shell).
+pub const BYTES_BASE: u64 = 64 << 20;
+
+/// The memory a run of `scene` on `n` vertices needs at its peak, from measurements of
+/// peak resident memory against replicas and N (docs/users.md): per replica and vertex
+/// the chain (positions, types, triangle normals, swap tables), a frame and a
+/// checkpoint in flight (its JSON text twice), the quench's buffers; plus the mesh.
+pub fn memory_estimate(scene: &Scene, n: u64) -> u64 {
+    let r = scene.sampler.replicas as u64;
+    // The mesh: positions, rings, edges with wings, triangles (about 200 B a vertex).
+    BYTES_BASE
+        .saturating_add(n.saturating_mul(200))
+        .saturating_add(r.saturating_mul(n).saturating_mul(BYTES_PER_REPLICA_VERTEX))
+}
+
+/// The memory this process may still take: the smaller of the machine's available
+/// memory (`MemAvailable` of /proc/meminfo) and what its cgroup allows beyond what it
+/// uses. None where neither can be read.
+pub fn available_memory() -> Option<u64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
+        t.lines()
+            .find_map(|l| l.strip_prefix("MemAvailable:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            .map(|kb| kb * 1024)
+    });
+    let read = |p: &str| {
+        std::fs::read_to_string(p)
+            .ok()
+            .and_then(|t| t.trim().parse::<u64>().ok())
+    };
+    let cgroup = match (
+        read("/sys/fs/cgroup/memory.max"),
+        read("/sys/fs/cgroup/memory.current"),
+    ) {
+        (Some(max), Some(cur)) => Some(max.saturating_sub(cur)),
+        _ => None,
+    };
+    match (meminfo, cgroup) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// Refuses (exit 2, before anything is allocated or written) a run whose memory
+/// estimate exceeds the memory available, naming `sampler.replicas` and both figures.
+pub fn check_memory(file: &std::path::Path, scene: &Scene, n: usize) -> Result<(), InputError> {
+    let need = memory_estimate(scene, n as u64);
+    let Some(have) = available_memory() else {
+        return Ok(());
+    };
+    if need <= have {
+        return Ok(());
+    }
+    Err(InputError::at(
+        file,
+        "sampler.replicas",
+        format!(
+            "{} replicas of N = {n} vertices need about {} of memory, more than the {} \
+             available here (about {} per replica)",
+            scene.sampler.replicas,
+            crate::io::fault::human_bytes(need),
+            crate::io::fault::human_bytes(have),
+            crate::io::fault::human_bytes((n as u64).saturating_mul(BYTES_PER_REPLICA_VERTEX)),
+        ),
+    ))
+}

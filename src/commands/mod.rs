@@ -10,7 +10,10 @@ use std::process::ExitCode;
 
 pub use energy::{check_energy, recompute};
 pub use mesh::describe_mesh;
-pub use run::{catch_signals, print_summary, resume, run, set_threads, RunArgs};
+pub use run::{
+    catch_signals, check_max_hours, max_threads, print_summary, resume, run, set_threads,
+    ResumeArgs, RunArgs, MAX_THREADS_PER_CORE,
+};
 
 use crate::error::RunError;
 

@@ -1,10 +1,10 @@
-//! `vesica run` and `vesica resume`: the thread pool, the signal handler, the run, and
+//! `vesica run` and `vesica resume`: the thread pool, the signal handlers, the run, and
 //! the summary printed at its end.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use crate::driver::{self, default_output, Progress, RunOptions, RunSummary};
+use crate::driver::{self, default_output, Progress, ResumeOptions, RunOptions, RunSummary};
 use crate::error::{InputError, RunError};
 
 /// What `vesica run` was given.
@@ -16,6 +16,29 @@ pub struct RunArgs {
     pub set: Vec<String>,
     pub force: bool,
     pub quiet: bool,
+    /// `--max-hours`: checkpoint and stop (exit 3) before this process has run so long.
+    pub max_hours: Option<f64>,
+}
+
+/// What `vesica resume` was given.
+pub struct ResumeArgs {
+    pub output: PathBuf,
+    pub threads: Option<usize>,
+    pub quiet: bool,
+    pub max_hours: Option<f64>,
+    /// `--extend SWEEPS`.
+    pub extend: Option<u64>,
+}
+
+/// `--max-hours H`: a finite number of hours > 0.
+pub fn check_max_hours(h: Option<f64>) -> Result<(), InputError> {
+    match h {
+        Some(h) if !(h.is_finite() && h > 0.0) => Err(InputError(format!(
+            "--max-hours: {} is out of range: must be a finite number of hours > 0",
+            crate::scene::message::Num(h)
+        ))),
+        _ => Ok(()),
+    }
 }
 
 fn progress(quiet: bool) -> Progress {
@@ -31,6 +54,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
     if let Some(s) = a.seed {
         set.push(format!("seed={s}"));
     }
+    check_max_hours(a.max_hours)?;
     let loaded = crate::scene::load(&a.scene, &set)?;
     set_threads(a.threads)?;
     catch_signals();
@@ -38,6 +62,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
         output: a.output.unwrap_or_else(|| default_output(&a.scene)),
         force: a.force,
         progress: progress(a.quiet),
+        max_hours: a.max_hours,
+        keep_final_checkpoint: true,
     };
     let result = driver::run(&loaded, &opts);
     finish(&opts.output, result)
@@ -48,7 +74,11 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
 /// the run's result: a failure to write them is a warning.
 fn finish(output: &Path, result: Result<RunSummary, RunError>) -> Result<ExitCode, RunError> {
     let complete = result.is_ok();
-    if complete || matches!(result, Err(RunError::Interrupted { .. })) {
+    let stopped = matches!(
+        result,
+        Err(RunError::Interrupted { .. } | RunError::TimeLimit { .. })
+    );
+    if complete || stopped {
         if complete {
             let view =
                 hdf5::File::open_rw(output).and_then(|f| crate::io::h5md::add_h5md_view(&f, None));
@@ -69,17 +99,43 @@ fn finish(output: &Path, result: Result<RunSummary, RunError>) -> Result<ExitCod
     Ok(ExitCode::SUCCESS)
 }
 
-pub fn resume(output: PathBuf, threads: Option<usize>, quiet: bool) -> Result<ExitCode, RunError> {
-    set_threads(threads)?;
+pub fn resume(a: ResumeArgs) -> Result<ExitCode, RunError> {
+    check_max_hours(a.max_hours)?;
+    if a.extend == Some(0) {
+        return Err(InputError("--extend: 0 is out of range: must be >= 1 sweep".into()).into());
+    }
+    set_threads(a.threads)?;
     catch_signals();
-    let result = driver::resume(&output, progress(quiet));
-    finish(&output, result)
+    let opts = ResumeOptions {
+        progress: progress(a.quiet),
+        max_hours: a.max_hours,
+        extend: a.extend,
+        keep_final_checkpoint: true,
+    };
+    let result = driver::resume_with(&a.output, &opts);
+    finish(&a.output, result)
+}
+
+/// Threads beyond this many per core only add overhead (the output never depends on
+/// the count); far beyond it, spawning them can exhaust the process table.
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// The most `--threads` allows here: MAX_THREADS_PER_CORE x the cores this process may
+/// use (std::thread::available_parallelism: the affinity mask and cgroup quota).
+pub fn max_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get()) * MAX_THREADS_PER_CORE
 }
 
 pub fn set_threads(threads: Option<usize>) -> Result<(), RunError> {
     if let Some(t) = threads {
-        if t == 0 {
-            return Err(InputError("--threads: must be >= 1".into()).into());
+        let most = max_threads();
+        if t == 0 || t > most {
+            return Err(InputError(format!(
+                "--threads: {t} is out of range: must be 1 to {most} ({MAX_THREADS_PER_CORE} \
+                 per core of the {} available)",
+                most / MAX_THREADS_PER_CORE
+            ))
+            .into());
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -90,14 +146,36 @@ pub fn set_threads(threads: Option<usize>) -> Result<(), RunError> {
 }
 
 /// First SIGINT/SIGTERM: checkpoint at the next stop and exit 130; a second: exit now.
+/// SIGUSR1: a checkpoint at the next block boundary, and the run goes on.
 pub fn catch_signals() {
     let _ = ctrlc::set_handler(|| {
         if driver::request_stop() {
-            eprintln!("vesica: second interrupt, exiting without a new checkpoint");
+            driver::log_line("vesica: second interrupt, exiting without a new checkpoint");
             std::process::exit(130);
         }
-        eprintln!("vesica: interrupt: finishing the current block, then writing a checkpoint");
+        driver::log_line(
+            "vesica: interrupt: finishing the current block (or stopping the quench), \
+             then writing a checkpoint",
+        );
     });
+    catch_usr1();
+}
+
+extern "C" fn on_usr1(_: libc::c_int) {
+    // Only an atomic store: async-signal-safe.
+    driver::request_checkpoint();
+}
+
+fn catch_usr1() {
+    // SAFETY: a zeroed sigaction with a handler that only stores to an atomic; SA_RESTART
+    // so that no system call of the run (HDF5's writes) fails with EINTR.
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = on_usr1 as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        sa.sa_flags = libc::SA_RESTART;
+        libc::sigemptyset(&mut sa.sa_mask);
+        libc::sigaction(libc::SIGUSR1, &sa, std::ptr::null_mut());
+    }
 }
 
 pub fn print_summary(s: &RunSummary) {
@@ -185,4 +263,11 @@ pub fn print_summary(s: &RunSummary) {
         "  largest relative energy drift between samples: {:.1e}",
         s.max_drift
     );
+    if let Some(cp) = &s.kept_checkpoint {
+        println!(
+            "  kept {} (the end of sampling): `vesica resume {} --extend SWEEPS` continues the run",
+            cp.display(),
+            s.output.display()
+        );
+    }
 }

@@ -11,6 +11,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::quench::QuenchWatch;
 use crate::io::best::{Best, PopulationRecord};
 use crate::io::writer::Frame;
 use crate::mc::{ChainState, MoveStats, VesicleChain};
@@ -69,10 +70,18 @@ pub trait Ensemble: Send {
     /// The term and vertex that make a slot's energy non-finite.
     fn diagnose_non_finite(&self, slot: usize) -> Option<(&'static str, usize)>;
     fn state(&self) -> EnsembleState;
-    /// Relaxes every slot's configuration to its local minimum, in parallel.
-    fn quench(&mut self, opts: &QuenchOptions) -> Vec<QuenchReport>;
-    /// Relaxes a copy of a configuration under slot 0's Hamiltonian.
-    fn quench_copy(&self, best: &Best, opts: &QuenchOptions) -> (QuenchReport, Vec<[f64; 3]>);
+    /// Relaxes every slot's configuration to its local minimum, in parallel, slot k
+    /// reporting to job k of `watch`. None if the watch stopped it: then no slot changed.
+    fn quench(&mut self, opts: &QuenchOptions, watch: &QuenchWatch) -> Option<Vec<QuenchReport>>;
+    /// Relaxes a copy of a configuration under slot 0's Hamiltonian, reporting to job
+    /// `job` of `watch` (None if stopped).
+    fn quench_copy(
+        &self,
+        best: &Best,
+        opts: &QuenchOptions,
+        watch: &QuenchWatch,
+        job: usize,
+    ) -> Option<(QuenchReport, Vec<[f64; 3]>)>;
     /// Fresh energies of every slot.
     fn energies(&self) -> Vec<Energies>;
     /// Displacement moves attempted by all replicas.
@@ -321,7 +330,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
         }
     }
 
-    fn quench(&mut self, opts: &QuenchOptions) -> Vec<QuenchReport> {
+    fn quench(&mut self, opts: &QuenchOptions, watch: &QuenchWatch) -> Option<Vec<QuenchReport>> {
         let order = self.replica_in_slot().to_vec();
         let chains: &mut [Chain<M, B, L, P>] = match &mut self.engine {
             Engine::Tempering(t) => &mut t.chains,
@@ -331,22 +340,38 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
             .iter()
             .map(|&rep| (chains[rep].model.clone(), chains[rep].shell.clone()))
             .collect();
-        let reports: Vec<QuenchReport> = work
+        // Each slot's quench is deterministic on its own: the order they run in, and
+        // the thread count, change nothing.
+        let reports: Option<Vec<QuenchReport>> = work
             .par_iter_mut()
-            .map(|(model, sh)| minimize::quench(model, sh, opts))
+            .enumerate()
+            .map(|(job, (model, sh))| {
+                let r = minimize::quench_watched(model, sh, opts, |k, f| watch.observe(job, k, f));
+                watch.finished(job, r.as_ref());
+                r
+            })
             .collect();
+        let reports = reports?;
         for (&rep, (_, sh)) in order.iter().zip(work) {
             chains[rep].shell = sh;
         }
-        reports
+        Some(reports)
     }
 
-    fn quench_copy(&self, best: &Best, opts: &QuenchOptions) -> (QuenchReport, Vec<[f64; 3]>) {
+    fn quench_copy(
+        &self,
+        best: &Best,
+        opts: &QuenchOptions,
+        watch: &QuenchWatch,
+        job: usize,
+    ) -> Option<(QuenchReport, Vec<[f64; 3]>)> {
         let model = &self.models[0];
         let x = best.x.iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect();
         let mut shell = Shell::new(&model.mesh, x, best.types.clone());
-        let report = minimize::quench(model, &mut shell, opts);
-        (report, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect())
+        let report =
+            minimize::quench_watched(model, &mut shell, opts, |k, f| watch.observe(job, k, f));
+        watch.finished(job, report.as_ref());
+        Some((report?, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect()))
     }
 
     fn energies(&self) -> Vec<Energies> {

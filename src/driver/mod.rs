@@ -3,15 +3,24 @@
 //! checkpoint, exchange) and hands records to the writer thread, then the quench and the
 //! final records. Compiled once: the chains are behind [`Ensemble`], called once per
 //! block.
+//!
+//! Between blocks the run obeys [`control`]: SIGINT/SIGTERM and `--max-hours` checkpoint
+//! and stop, SIGUSR1 checkpoints and goes on. The end of sampling is checkpointed before
+//! the quench, so a stop during the quench loses nothing and `vesica resume` redoes it
+//! exactly; a complete run at constant temperature keeps that checkpoint for
+//! `vesica resume --extend` ([`resume`]).
 
+pub mod control;
 pub mod ensemble;
+mod paths;
 pub mod progress;
+mod quench;
+pub mod resume;
 pub mod triggers;
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crate::error::InputError;
 pub use crate::error::RunError;
@@ -24,10 +33,13 @@ use crate::minimize::{QuenchOptions, QuenchReport};
 use crate::model::Energies;
 use crate::sampler::TemperaturePlan;
 use crate::scene::{Ladder, LoadedScene, SamplerKind, Scene};
-use crate::setup::{load_initial, resolve_types, run_info, temperature_plan};
+use crate::setup::{check_memory, load_initial, resolve_types, run_info, temperature_plan};
+use control::{Control, Halt, TimeLimit};
+pub use control::{request_checkpoint, request_stop};
 pub use ensemble::{Ensemble, SlotReading, Start};
-pub use progress::Progress;
+pub use progress::{log_line, Progress};
 use progress::Reporter;
+pub use resume::{extendable, resume, resume_with, ResumeOptions};
 use triggers::{Every, Triggers};
 
 #[derive(Debug, Clone)]
@@ -36,6 +48,25 @@ pub struct RunOptions {
     pub force: bool,
     /// Progress bar on a terminal, plain log lines otherwise, or nothing.
     pub progress: Progress,
+    /// `--max-hours`: checkpoint and stop (exit 3) before this process has run this long.
+    pub max_hours: Option<f64>,
+    /// Keep the checkpoint of the end of sampling once the run is complete, when
+    /// `vesica resume --extend` can continue it (`vesica run` and `resume`; not the
+    /// sweep's points).
+    pub keep_final_checkpoint: bool,
+}
+
+impl RunOptions {
+    /// Options of a run to `output` with no time limit, keeping no final checkpoint.
+    pub fn new(output: PathBuf, force: bool, progress: Progress) -> RunOptions {
+        RunOptions {
+            output,
+            force,
+            progress,
+            max_hours: None,
+            keep_final_checkpoint: false,
+        }
+    }
 }
 
 /// What a finished run reports.
@@ -57,19 +88,8 @@ pub struct RunSummary {
     pub best_total: Option<f64>,
     pub wall_seconds: f64,
     pub moves_per_second: f64,
-}
-
-/// Set by the signal handler (SIGINT, SIGTERM): the run checkpoints at its next stop
-/// and ends with `RunError::Interrupted`.
-static STOP: AtomicBool = AtomicBool::new(false);
-
-/// Asks every run in the process to stop at its next block; true if it was asked before.
-pub fn request_stop() -> bool {
-    STOP.swap(true, Ordering::SeqCst)
-}
-
-fn stop_requested() -> bool {
-    STOP.load(Ordering::SeqCst)
+    /// The checkpoint kept for `vesica resume --extend`, if any.
+    pub kept_checkpoint: Option<PathBuf>,
 }
 
 /// The counters of a run that a checkpoint carries over.
@@ -82,6 +102,8 @@ struct Counters {
     max_drift: f64,
     samples: u64,
     frames: u64,
+    /// Samples taken at the end of sampling off the `sample_every` grid.
+    extra_samples: u64,
     /// Wall-clock seconds spent before this process took over.
     wall_before: f64,
     /// The lowest-energy configuration the target slots have shown at a sample.
@@ -91,6 +113,12 @@ struct Counters {
 /// Runs a scene to its output file.
 pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunError> {
     let scene = &loaded.scene;
+    // Before anything is written: the checkpoint must be the run's own file, and the
+    // run must fit in memory.
+    let cp_path = checkpoint::path_for(&opts.output, scene.output.checkpoint.as_deref());
+    paths::check_checkpoint_path(loaded, &opts.output, &cp_path)?;
+    let n = crate::setup::vertex_count(scene.mesh.p, scene.mesh.q);
+    check_memory(&loaded.path, scene, n as usize)?;
     // One owner per output: held until the run returns (released by the OS if killed).
     let _lock = crate::io::lock::OutputLock::acquire(&opts.output)?;
     if opts.output.exists() && !opts.force {
@@ -141,150 +169,11 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
         max_drift: 0.0,
         samples: 0,
         frames: 0,
+        extra_samples: 0,
         wall_before: 0.0,
         best: None,
     };
     drive(scene, opts, &info, &plan, ensemble, writer, counters)
-}
-
-/// Continues an interrupted run from the checkpoint beside its output file.
-pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError> {
-    let _lock = crate::io::lock::OutputLock::acquire(output)?;
-    // Read what the file says, and close it before the writer reopens it for appending.
-    let (status, scene_text, loaded, stored_rows) = {
-        let f = crate::io::reader::VesicaFile::open(output)?;
-        let loaded = f.loaded_scene()?;
-        let rows = crate::io::h5::stored_rows(&f.file)
-            .map_err(|e| InputError(format!("{}: /samples or /frames: {e}", output.display())))?;
-        (f.status, f.scene_text, loaded, rows)
-    };
-    if status == "complete" {
-        return Err(InputError(format!(
-            "{}: the run is already complete; nothing to resume",
-            output.display()
-        ))
-        .into());
-    }
-    let scene = &loaded.scene;
-    let cp_path = checkpoint::path_for(output, scene.output.checkpoint.as_deref());
-    checkpoint::remove_stale_tmp(&cp_path);
-    let cp = checkpoint::read(&cp_path)?;
-    let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
-    let types = resolve_types(scene, &mesh, &loaded.path)?;
-    let n = mesh.n_vertices();
-    let plan = temperature_plan(scene);
-    let slots = plan.slots();
-    let counts: Vec<usize> = types.iter().map(|t| t.count).collect();
-    let fixed_ladder = (scene.sampler.kind == SamplerKind::Tempering
-        && scene.sampler.ladder != Ladder::Adaptive)
-        .then(|| plan.initial_ladder());
-    cp.verify(&checkpoint::Expected {
-        checkpoint: &cp_path,
-        scene: &scene_text,
-        slots,
-        n_vertices: n,
-        type_counts: &counts,
-        sweeps: scene.sampler.sweeps,
-        stored_samples: stored_rows.0,
-        stored_frames: stored_rows.1,
-        every: Some((scene.output.sample_every, scene.output.frame_every)),
-        ladder: fixed_ladder,
-    })?;
-    check_extras(&cp, &cp_path, slots, n, counts.len())?;
-    let opts = RunOptions {
-        output: output.to_path_buf(),
-        force: false,
-        progress,
-    };
-    let Checkpoint {
-        chains,
-        engine,
-        done,
-        last_stats,
-        max_drift,
-        samples_written,
-        frames_written,
-        wall_seconds,
-        population,
-        best,
-        ..
-    } = cp;
-    let ensemble = ensemble::build(
-        scene,
-        mesh.clone(),
-        &types,
-        Start::Resume {
-            chains,
-            engine: Box::new(engine),
-            population: population.map(Box::new),
-        },
-    );
-    let info = run_info(scene, &mesh, ensemble.term_names(), &types, slots);
-    let writer = Writer::append(
-        output,
-        &info,
-        samples_written as usize,
-        frames_written as usize,
-        scene.output.swmr,
-    )
-    .map_err(|e| {
-        InputError(format!(
-            "{}: cannot reopen output to resume: {e}",
-            output.display()
-        ))
-    })?;
-    let counters = Counters {
-        done,
-        last_stats,
-        max_drift,
-        samples: samples_written,
-        frames: frames_written,
-        wall_before: wall_seconds,
-        best,
-    };
-    drive(scene, &opts, &info, &plan, ensemble, writer, counters)
-}
-
-/// The parts of a checkpoint that `Checkpoint::verify` does not know: the population's
-/// state and the best configuration.
-fn check_extras(
-    cp: &Checkpoint,
-    path: &Path,
-    slots: usize,
-    n: usize,
-    n_types: usize,
-) -> Result<(), InputError> {
-    let bad = |m: String| {
-        InputError(format!(
-            "{}: the checkpoint does not fit the run: {m}",
-            path.display()
-        ))
-    };
-    if let Some(p) = &cp.population {
-        if p.log_weights.len() != slots || p.ancestors.len() != slots {
-            return Err(bad(format!(
-                "population has {} weights and {} ancestors for {slots} replicas",
-                p.log_weights.len(),
-                p.ancestors.len()
-            )));
-        }
-        if p.ancestors.iter().any(|&a| a >= slots) {
-            return Err(bad(
-                "population.ancestors names a replica beyond the run".into()
-            ));
-        }
-    }
-    if let Some(b) = &cp.best {
-        if b.x.len() != n || b.types.len() != n || b.slot >= slots || b.replica >= slots {
-            return Err(bad("best does not fit the mesh or the slots".into()));
-        }
-        if b.types.iter().any(|&t| t as usize >= n_types)
-            || b.x.iter().flatten().any(|v| !v.is_finite())
-        {
-            return Err(bad("best holds a bad type or a non-finite position".into()));
-        }
-    }
-    Ok(())
 }
 
 /// One sample: every slot's fresh energy, drift and acceptance since the last sample.
@@ -348,7 +237,36 @@ fn checkpoint_of(ens: &dyn Ensemble, info: &RunInfo, c: &Counters, started: Inst
         max_drift: c.max_drift,
         samples_written: c.samples,
         frames_written: c.frames,
+        extra_samples: c.extra_samples,
         wall_seconds: c.wall_before + started.elapsed().as_secs_f64(),
+    }
+}
+
+/// How a run that stops early ends: the file marked interrupted (its last checkpoint
+/// was sent before) and the error that says why.
+fn halted(
+    h: Halt,
+    writer: Writer,
+    opts: &RunOptions,
+    cp_path: PathBuf,
+    done: u64,
+) -> RunError {
+    if let Err(e) = writer.interrupt() {
+        return RunError::Failed(e.to_string());
+    }
+    let output = opts.output.clone();
+    match h {
+        Halt::Interrupt => RunError::Interrupted {
+            output,
+            checkpoint: cp_path,
+            done,
+        },
+        Halt::TimeLimit => RunError::TimeLimit {
+            output,
+            checkpoint: cp_path,
+            done,
+            hours: opts.max_hours.unwrap_or(f64::NAN),
+        },
     }
 }
 
@@ -363,6 +281,9 @@ fn drive(
     mut c: Counters,
 ) -> Result<RunSummary, RunError> {
     let started = Instant::now();
+    let control = Control {
+        limit: opts.max_hours.map(|h| TimeLimit::new(h, started)),
+    };
     let sp = &scene.sampler;
     let out = &scene.output;
     let (sweeps, n, r) = (sp.sweeps, ens.n_vertices(), ens.slots());
@@ -381,7 +302,7 @@ fn drive(
     let cp_path = checkpoint::path_for(&opts.output, out.checkpoint.as_deref());
     // The writer's errors already name the file, the cause and the last good checkpoint.
     let fail = |e: &dyn std::fmt::Display| RunError::Failed(e.to_string());
-    let mut progress = Reporter::new(opts.progress, sweeps);
+    let mut progress = Reporter::new(opts.progress, c.done, sweeps);
 
     if c.done == 0 && c.samples == 0 {
         writer.sample(take_sample(ens.as_mut(), plan, &mut c, info.hmc));
@@ -397,7 +318,12 @@ fn drive(
         }
     }
     let mut last_checkpoint = Instant::now();
+    // The longest block so far (with its records): the time limit stops the run before
+    // another one like it would pass the limit.
+    let mut longest_block = Duration::ZERO;
+    let sampled_here = c.done < sweeps;
     while c.done < sweeps {
+        let block_started = Instant::now();
         let next = triggers.block_end(c.done, sweeps);
         ens.run_block(c.done, next - c.done, plan);
         c.done = next;
@@ -418,7 +344,8 @@ fn drive(
                 }
             }
         }
-        if triggers.sample.due(done) || done == sweeps {
+        let sample_due = triggers.sample.due(done);
+        if sample_due || done == sweeps {
             let s = take_sample(ens.as_mut(), plan, &mut c, info.hmc);
             if let Some(slot) = s.energies.iter().position(|e| !e.total().is_finite()) {
                 // Never let a NaN or an infinity propagate: stop, keep the last good checkpoint.
@@ -435,34 +362,55 @@ fn drive(
             progress.update(done, &s, n, started);
             writer.sample(s);
             c.samples += 1;
+            if !sample_due {
+                c.extra_samples += 1;
+            }
         }
         if triggers.frame.due(done) {
             writer.frame(ens.frame(done));
             c.frames += 1;
         }
-        let interrupted = stop_requested();
-        let due = triggers.checkpoint.due(done)
+        longest_block = longest_block.max(block_started.elapsed());
+        if done == sweeps {
+            break;
+        }
+        let halt = control.halt(longest_block);
+        if take_checkpoint_request_now() {
+            // SIGUSR1: on disk before the run goes on, so the line below tells the truth.
+            let cp = checkpoint_of(ens.as_ref(), info, &c, started);
+            writer.checkpoint_sync(cp, cp_path.clone()).map_err(RunError::Failed)?;
+            last_checkpoint = Instant::now();
+            if opts.progress != Progress::Quiet {
+                log_line(&format!(
+                    "SIGUSR1: checkpoint of sweep {done} written to {}",
+                    cp_path.display()
+                ));
+            }
+        } else if halt.is_some()
+            || triggers.checkpoint.due(done)
             || out
                 .checkpoint_seconds
-                .is_some_and(|t| last_checkpoint.elapsed().as_secs_f64() >= t);
-        if (due || interrupted) && done < sweeps {
+                .is_some_and(|t| last_checkpoint.elapsed().as_secs_f64() >= t)
+        {
             writer.checkpoint(
                 checkpoint_of(ens.as_ref(), info, &c, started),
                 cp_path.clone(),
             );
             last_checkpoint = Instant::now();
         }
-        if interrupted && done < sweeps {
+        if let Some(h) = halt {
             progress.finish();
-            writer.interrupt().map_err(|e| fail(&e))?;
-            return Err(RunError::Interrupted {
-                output: opts.output.clone(),
-                checkpoint: cp_path,
-                done,
-            });
+            return Err(halted(h, writer, opts, cp_path, done));
         }
     }
     progress.finish();
+    if sampled_here {
+        // The end of sampling: what a stop in the quench resumes from, and what
+        // `--extend` continues.
+        let cp = checkpoint_of(ens.as_ref(), info, &c, started);
+        writer.checkpoint_sync(cp, cp_path.clone()).map_err(RunError::Failed)?;
+    }
+    let _ = take_checkpoint_request_now();
 
     // The final quench: every slot's configuration relaxed to its local minimum, in
     // parallel (each quench is deterministic on its own), and a copy of the best one.
@@ -470,22 +418,49 @@ fn drive(
         force_tolerance: sp.quench_tolerance,
         max_iterations: sp.quench_max_iterations,
     };
-    let quench = sp.quench.then(|| ens.quench(&quench_opts));
     let done = c.done;
+    let mut best = c.best.take();
+    let (quench, best_quench) = if sp.quench {
+        // A process that started at the quench always finishes it (a chain of
+        // time-limited jobs ends); an interrupt stops it in any case.
+        let limit = Control {
+            limit: control.limit.filter(|_| sampled_here),
+        };
+        if let Some(h) = limit.halt(Duration::ZERO) {
+            return Err(halted(h, writer, opts, cp_path, done));
+        }
+        match quench::quench_stage(
+            ens.as_mut(),
+            best.as_ref(),
+            &quench_opts,
+            opts.progress,
+            limit,
+        ) {
+            Ok((q, b)) => (Some(q), b),
+            Err(h) => return Err(halted(h, writer, opts, cp_path, done)),
+        }
+    } else {
+        (None, None)
+    };
+    if take_checkpoint_request_now() && opts.progress != Progress::Quiet {
+        log_line(&format!(
+            "SIGUSR1 in the quench: the checkpoint of the end of sampling (sweep {done}) is {}",
+            cp_path.display()
+        ));
+    }
     let f = ens.frame(done);
     let energies = ens.energies();
-    let best = c.best.take().map(|b| {
-        let quenched = sp.quench.then(|| ens.quench_copy(&b, &quench_opts));
+    let best = best.take().map(|b| {
         let lowest_final = energies[..ens.target_slots()]
             .iter()
             .map(|e| e.total())
             .fold(f64::INFINITY, f64::min);
-        let best_total = quenched
+        let best_total = best_quench
             .as_ref()
             .map_or(b.energy.total(), |(q, _)| q.energy_after.total());
         BestRecord {
             best: b,
-            quench: quenched,
+            quench: best_quench,
             terms: ens.term_names(),
             lowest_total: lowest_final.min(best_total),
         }
@@ -493,6 +468,7 @@ fn drive(
     let wall = c.wall_before + started.elapsed().as_secs_f64();
     let temperatures = plan.slot_temperatures(ens.ladder(), ens.plan_sweep(done.saturating_sub(1)));
     let stats = ens.exchange_stats().cloned();
+    let keep = opts.keep_final_checkpoint && extendable(scene).is_ok() && cp_path.exists();
     let summary = RunSummary {
         output: opts.output.clone(),
         n_vertices: n,
@@ -512,6 +488,7 @@ fn drive(
         best_total: best.as_ref().map(|b| b.lowest_total),
         wall_seconds: wall,
         moves_per_second: ens.moves() as f64 / wall,
+        kept_checkpoint: keep.then(|| cp_path.clone()),
     };
     writer
         .finish(Final {
@@ -531,11 +508,17 @@ fn drive(
             population: ens.population(),
         })
         .map_err(|e| fail(&e))?;
-    // The run is whole: its checkpoint has nothing left to continue.
-    if cp_path.exists() {
+    // The run is whole: its checkpoint has nothing left to continue, unless `--extend`
+    // can continue it at constant temperature.
+    if !keep && cp_path.exists() {
         let _ = std::fs::remove_file(&cp_path);
     }
     Ok(summary)
+}
+
+/// A SIGUSR1 request, taken (true once per request).
+fn take_checkpoint_request_now() -> bool {
+    control::take_checkpoint_request()
 }
 
 /// Output path default: the scene's file stem with .h5, in the working directory.

@@ -1,8 +1,8 @@
 //! What a run shows while it runs: an indicatif bar on a terminal, a log line every ~5%
-//! otherwise, or nothing.
+//! otherwise (each starting with a UTC timestamp), or nothing.
 
 use std::io::IsTerminal;
-use std::time::Instant;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -14,16 +14,32 @@ pub enum Progress {
     Quiet,
 }
 
+/// `2026-12-15T03:10:07Z` (UTC, ISO 8601, to the second).
+pub fn timestamp() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    crate::io::lock::utc_string(secs as i64)
+}
+
+/// One line on stderr, after a UTC timestamp: every log line of a run.
+pub fn log_line(text: &str) {
+    eprintln!("{} {text}", timestamp());
+}
+
 pub struct Reporter {
     bar: Option<ProgressBar>,
     log: bool,
     every: u64,
     next_log: u64,
     sweeps: u64,
+    /// Sweeps done when this process took over (the rate and ETA count from here).
+    first: u64,
 }
 
 impl Reporter {
-    pub fn new(mode: Progress, sweeps: u64) -> Reporter {
+    /// Progress of sweeps `first..sweeps`.
+    pub fn new(mode: Progress, first: u64, sweeps: u64) -> Reporter {
         let every = (sweeps / 20).max(1);
         let quiet = Reporter {
             bar: None,
@@ -31,6 +47,7 @@ impl Reporter {
             every: u64::MAX,
             next_log: 0,
             sweeps,
+            first,
         };
         if mode == Progress::Quiet {
             return quiet;
@@ -41,6 +58,7 @@ impl Reporter {
                 ProgressStyle::with_template("{bar:30} {pos}/{len} sweeps  {msg}  ETA {eta}")
                     .expect("template"),
             );
+            bar.set_position(first);
             Reporter {
                 bar: Some(bar),
                 every,
@@ -50,7 +68,7 @@ impl Reporter {
             Reporter {
                 log: true,
                 every,
-                next_log: every,
+                next_log: (first / every + 1) * every,
                 ..quiet
             }
         }
@@ -69,11 +87,12 @@ impl Reporter {
         } else if self.log && (done >= self.next_log || done == self.sweeps) {
             self.next_log = (done / self.every + 1) * self.every;
             let el = started.elapsed().as_secs_f64();
-            let eta = el / done as f64 * (self.sweeps - done) as f64;
-            eprintln!(
+            let here = done.saturating_sub(self.first).max(1);
+            let eta = el / here as f64 * (self.sweeps - done) as f64;
+            log_line(&format!(
                 "sweep {done}/{}  {msg}  elapsed {el:.1}s  ETA {eta:.1}s",
                 self.sweeps
-            );
+            ));
         }
     }
 

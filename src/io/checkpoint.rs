@@ -45,6 +45,11 @@ pub struct Checkpoint {
     /// Rows of /samples and /frames that belong to the run up to `done`.
     pub samples_written: u64,
     pub frames_written: u64,
+    /// Rows of /samples taken at the end of sampling at a sweep that is not a multiple of
+    /// `output.sample_every` (one for each run or `--extend` that ended off that grid);
+    /// included in `samples_written`.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub extra_samples: u64,
     /// Wall-clock seconds before this checkpoint (informational only).
     pub wall_seconds: f64,
     /// Population annealing's own state (weights, families, clones, its stream).
@@ -53,6 +58,10 @@ pub struct Checkpoint {
     /// The best configuration the target slots have seen so far.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best: Option<super::best::Best>,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -64,10 +73,13 @@ struct Header {
     sha256: String,
 }
 
-/// `OUT.h5` -> `OUT.h5.checkpoint`, unless the scene names another path.
+/// `OUT.h5` -> `OUT.h5.checkpoint`, unless the scene names another path
+/// (`output.checkpoint`): an absolute one as it is, a relative one against the output's
+/// directory (so `run` and `resume` find it from any working directory).
 pub fn path_for(output: &Path, scene_choice: Option<&str>) -> PathBuf {
     match scene_choice {
-        Some(p) => PathBuf::from(p),
+        Some(p) if Path::new(p).is_absolute() => PathBuf::from(p),
+        Some(p) => output.parent().unwrap_or(Path::new("")).join(p),
         None => {
             let mut s = output.as_os_str().to_owned();
             s.push(".checkpoint");
@@ -330,11 +342,17 @@ impl Checkpoint {
             }
         }
         if let Some((se, fe)) = x.every {
-            for (what, got, every) in [
-                ("samples_written", self.samples_written, se),
-                ("frames_written", self.frames_written, fe),
+            if self.extra_samples > self.samples_written {
+                return Err(format!(
+                    "extra_samples = {} exceeds samples_written = {}",
+                    self.extra_samples, self.samples_written
+                ));
+            }
+            for (what, got, every, extra) in [
+                ("samples_written", self.samples_written, se, self.extra_samples),
+                ("frames_written", self.frames_written, fe, 0),
             ] {
-                let want = 1 + self.done / every.max(1);
+                let want = (1 + self.done / every.max(1)).saturating_add(extra);
                 if got != want {
                     return Err(format!(
                         "{what} = {got}, but a run writes {want} rows up to sweep {}",

@@ -25,16 +25,23 @@ pub(super) fn read_table(path: &Path, text: &str) -> Result<toml::Table, InputEr
     toml::from_str(text).map_err(|e| toml_syntax(path, text, &e))
 }
 
-/// `table` (read from `path`) with its chain of bases merged under it.
-pub(super) fn resolve(path: &Path, table: toml::Table) -> Result<toml::Table, InputError> {
+/// `table` (read from `path`) with its chain of bases merged under it, and the paths of
+/// those bases (as named, relative to the working directory).
+pub(super) fn resolve(
+    path: &Path,
+    table: toml::Table,
+) -> Result<(toml::Table, Vec<PathBuf>), InputError> {
     let mut chain = vec![identity(path)];
-    resolve_in(path, table, &mut chain)
+    let mut bases = Vec::new();
+    let t = resolve_in(path, table, &mut chain, &mut bases)?;
+    Ok((t, bases))
 }
 
 fn resolve_in(
     path: &Path,
     mut table: toml::Table,
     chain: &mut Vec<PathBuf>,
+    bases: &mut Vec<PathBuf>,
 ) -> Result<toml::Table, InputError> {
     let Some(base) = table.remove("base") else {
         return Ok(table);
@@ -68,7 +75,8 @@ fn resolve_in(
     }
     let base_table = read_table(&base_path, &text).map_err(|e| fail(e.0))?;
     chain.push(id);
-    let mut merged = resolve_in(&base_path, base_table, chain)?;
+    bases.push(base_path.clone());
+    let mut merged = resolve_in(&base_path, base_table, chain, bases)?;
     chain.pop();
     merge(&mut merged, table);
     Ok(merged)

@@ -29,6 +29,9 @@ pub use schema::*;
 pub struct LoadedScene {
     pub path: PathBuf,
     pub scene: Scene,
+    /// The scenes named by `base`, in the order they were read (relative to the
+    /// working directory, like `path`).
+    pub bases: Vec<PathBuf>,
 }
 
 /// Reads a scene, applies `key.path=value` overrides, checks every value.
@@ -42,7 +45,7 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, InputError
 /// with its bases merged, overrides applied and every value checked.
 pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScene, InputError> {
     let table = compose::read_table(path, text)?;
-    let mut table = compose::resolve(path, table)?;
+    let (mut table, bases) = compose::resolve(path, table)?;
     for o in overrides {
         let at = |m: String| {
             InputError(format!(
@@ -66,6 +69,7 @@ pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScen
     Ok(LoadedScene {
         path: path.to_path_buf(),
         scene,
+        bases,
     })
 }
 

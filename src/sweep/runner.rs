@@ -299,10 +299,6 @@ fn run_point(p: &Point, output: &Path, plan: Plan) -> Result<Action, RunError> {
         }
     }
     remove_stale(output)?;
-    let opts = RunOptions {
-        output: output.to_path_buf(),
-        force: false,
-        progress: Progress::Quiet,
-    };
+    let opts = RunOptions::new(output.to_path_buf(), false, Progress::Quiet);
     crate::driver::run(&p.scene, &opts).map(|_| Action::Ran)
 }

@@ -13,16 +13,29 @@ pub(super) fn check(c: &Check, o: &OutputSpec) -> Checked {
         c.positive("output.checkpoint_seconds", t)?;
     }
     if let Some(cp) = &o.checkpoint {
-        // Whatever directory it is resolved against, such a name is never a file.
+        // Whatever directory it is resolved against, such a name is never a file. The
+        // rest (its directory exists; not the output, the scene or an input; not a
+        // directory or a foreign file) is checked when the output is known, before
+        // anything is written (driver::paths).
         let last = Path::new(cp).file_name();
-        if cp.is_empty() || cp.ends_with('/') || last.is_none() || cp.contains('\0') {
+        let dots = cp
+            .rsplit('/')
+            .next()
+            .is_some_and(|l| l == "." || l == "..");
+        if cp.is_empty()
+            || cp.ends_with('/')
+            || dots
+            || last.is_none()
+            || cp.contains('\0')
+            || cp.chars().any(char::is_control)
+        {
             return Err(c.fail(
                 "output.checkpoint",
                 format!("{:?} does not name a file", crate::scene::message::clip(cp)),
             ));
         }
         let dir = Path::new(cp).parent().filter(|d| !d.as_os_str().is_empty());
-        if let Some(d) = dir.filter(|d| !d.is_dir()) {
+        if let Some(d) = dir.filter(|d| d.is_absolute() && !d.is_dir()) {
             return Err(c.fail(
                 "output.checkpoint",
                 format!("directory {} does not exist", d.display()),

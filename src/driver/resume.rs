@@ -1,0 +1,305 @@
+//! `vesica resume`: continue a run from the checkpoint beside its output, bitwise as if
+//! it had never stopped; with `--extend SWEEPS`, continue a finished run at constant
+//! temperature for more sweeps, appending to /samples and /frames.
+//!
+//! Extending keeps the result of run(n) + extend(m) bitwise that of run(n + m) when n is
+//! a multiple of `output.sample_every`: the checkpoint a complete run keeps is the end of
+//! its sampling, before the quench, so the quench of run(n) does not enter the extension.
+//! Otherwise the sample that run(n) took at its last sweep (off the sample grid) stays in
+//! /samples, and its energy re-synchronisation changes the later drift values.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use super::{drive, Counters, Progress, RunOptions, RunSummary};
+use crate::error::{InputError, RunError};
+use crate::io::checkpoint::{self, Checkpoint};
+use crate::io::writer::Writer;
+use crate::mesh::Mesh;
+use crate::sampler::schedule::ScheduleKind;
+use crate::scene::{Ladder, SamplerKind, Scene};
+use crate::setup::{check_memory, resolve_types, run_info, temperature_plan};
+
+/// What `vesica resume` was asked.
+#[derive(Debug, Clone, Copy)]
+pub struct ResumeOptions {
+    pub progress: Progress,
+    /// `--max-hours`.
+    pub max_hours: Option<f64>,
+    /// `--extend SWEEPS`: this many sweeps beyond the run's `sampler.sweeps`.
+    pub extend: Option<u64>,
+    /// Keep the end-of-sampling checkpoint of the complete run (see [`RunOptions`]).
+    pub keep_final_checkpoint: bool,
+}
+
+/// Groups of a complete file that its extension writes again (the final records, the
+/// analysis of the old final shape, the H5MD view over the old frames).
+const REWRITTEN: [&str; 10] = [
+    "final",
+    "exchange",
+    "quench",
+    "best",
+    "population",
+    "analysis",
+    "h5md",
+    "particles",
+    "observables",
+    "connectivity",
+];
+
+/// Whether `vesica resume --extend` can continue a run of this scene past its end: Err
+/// says why not. Only a run whose temperatures do not depend on its length can: a
+/// constant schedule, or tempering without a schedule; population annealing never.
+pub fn extendable(scene: &Scene) -> Result<(), String> {
+    let sp = &scene.sampler;
+    if sp.kind == SamplerKind::Population {
+        return Err("population annealing cannot be extended: its schedule and \
+                    resampling steps are fixed by sampler.sweeps"
+            .into());
+    }
+    let schedule = match sp.kind {
+        SamplerKind::Tempering => sp.schedule.clone(),
+        _ => Some(sp.schedule_or_default()),
+    };
+    match schedule {
+        Some(s) if s.kind != ScheduleKind::Constant => Err(format!(
+            "its {} schedule (from {:e} to {:e} over the run's sweeps) has ended; only a run \
+             at constant temperature (sampler.schedule.kind = \"constant\", or tempering \
+             without a schedule) can be extended",
+            format!("{:?}", s.kind).to_lowercase(),
+            s.t_start,
+            s.t_end
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Continues an interrupted run from the checkpoint beside its output file.
+pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError> {
+    resume_with(
+        output,
+        &ResumeOptions {
+            progress,
+            max_hours: None,
+            extend: None,
+            keep_final_checkpoint: false,
+        },
+    )
+}
+
+/// `vesica resume` with its options: see [`ResumeOptions`].
+pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunError> {
+    let _lock = crate::io::lock::OutputLock::acquire(output)?;
+    // Read what the file says, and close it before the writer reopens it for appending.
+    let (status, scene_text, loaded, stored_rows) = {
+        let f = crate::io::reader::VesicaFile::open(output)?;
+        let loaded = f.loaded_scene()?;
+        let rows = crate::io::h5::stored_rows(&f.file)
+            .map_err(|e| InputError(format!("{}: /samples or /frames: {e}", output.display())))?;
+        (f.status, f.scene_text, loaded, rows)
+    };
+    let bad = |m: String| RunError::from(InputError(format!("{}: {m}", output.display())));
+    let complete = status == "complete";
+    if complete && o.extend.is_none() {
+        return Err(bad(
+            "the run is already complete; nothing to resume (`--extend SWEEPS` continues \
+             a run at constant temperature)"
+                .into(),
+        ));
+    }
+    let old = &loaded.scene;
+    let cp_path = checkpoint::path_for(output, old.output.checkpoint.as_deref());
+    let mut scene = old.clone();
+    if let Some(m) = o.extend {
+        extendable(old).map_err(|why| bad(format!("--extend: cannot extend this run: {why}")))?;
+        scene.sampler.sweeps = old.sampler.sweeps.checked_add(m).ok_or_else(|| {
+            bad(format!("--extend {m}: the total number of sweeps overflows"))
+        })?;
+        scene.validate(&loaded.path)?;
+        if complete && !cp_path.exists() {
+            return Err(bad(format!(
+                "--extend: no checkpoint to continue from ({} does not exist: it is \
+                 removed when a run cannot be extended, by a sweep, or by hand)",
+                cp_path.display()
+            )));
+        }
+    }
+    let scene = &scene;
+    let new_text = scene.to_toml();
+    checkpoint::remove_stale_tmp(&cp_path);
+    let cp = checkpoint::read(&cp_path)?;
+    // An extension killed between rewriting the checkpoint and the file holds the new
+    // scene in the checkpoint: the same extension, asked again.
+    let cp_scene = if o.extend.is_some() && cp.scene == new_text {
+        &new_text
+    } else {
+        &scene_text
+    };
+    let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
+    let types = resolve_types(scene, &mesh, &loaded.path)?;
+    let n = mesh.n_vertices();
+    let plan = temperature_plan(scene);
+    let slots = plan.slots();
+    check_memory(&loaded.path, scene, n)?;
+    let counts: Vec<usize> = types.iter().map(|t| t.count).collect();
+    let fixed_ladder = (scene.sampler.kind == SamplerKind::Tempering
+        && scene.sampler.ladder != Ladder::Adaptive)
+        .then(|| plan.initial_ladder());
+    cp.verify(&checkpoint::Expected {
+        checkpoint: &cp_path,
+        scene: cp_scene,
+        slots,
+        n_vertices: n,
+        type_counts: &counts,
+        sweeps: old.sampler.sweeps,
+        stored_samples: stored_rows.0,
+        stored_frames: stored_rows.1,
+        every: Some((scene.output.sample_every, scene.output.frame_every)),
+        ladder: fixed_ladder,
+    })?;
+    if complete && cp.done != old.sampler.sweeps {
+        return Err(bad(format!(
+            "--extend: {} holds sweep {}, not the end of the run ({} sweeps)",
+            cp_path.display(),
+            cp.done,
+            old.sampler.sweeps
+        )));
+    }
+    check_extras(&cp, &cp_path, slots, n, counts.len())?;
+    if o.extend.is_some() {
+        start_extension(output, &cp_path, &cp, &new_text)?;
+    }
+    let opts = RunOptions {
+        output: output.to_path_buf(),
+        force: false,
+        progress: o.progress,
+        max_hours: o.max_hours,
+        keep_final_checkpoint: o.keep_final_checkpoint,
+    };
+    let Checkpoint {
+        chains,
+        engine,
+        done,
+        last_stats,
+        max_drift,
+        samples_written,
+        frames_written,
+        extra_samples,
+        wall_seconds,
+        population,
+        best,
+        ..
+    } = cp;
+    let ensemble = super::ensemble::build(
+        scene,
+        mesh.clone(),
+        &types,
+        super::Start::Resume {
+            chains,
+            engine: Box::new(engine),
+            population: population.map(Box::new),
+        },
+    );
+    let info = run_info(scene, &mesh, ensemble.term_names(), &types, slots);
+    let writer = Writer::append(
+        output,
+        &info,
+        samples_written as usize,
+        frames_written as usize,
+        scene.output.swmr,
+    )
+    .map_err(|e| {
+        InputError(format!(
+            "{}: cannot reopen output to resume: {e}",
+            output.display()
+        ))
+    })?;
+    let counters = Counters {
+        done,
+        last_stats,
+        max_drift,
+        samples: samples_written,
+        frames: frames_written,
+        extra_samples,
+        wall_before: wall_seconds,
+        best,
+    };
+    drive(scene, &opts, &info, &plan, ensemble, writer, counters)
+}
+
+/// Turns a run's file and checkpoint into those of its extension, the checkpoint first
+/// (sealed with the new scene), then the file: its `scene` attribute, status "running",
+/// and the groups the extension writes again removed. A kill between the two leaves a
+/// file that the same `--extend` continues; a kill after, one that `vesica resume` does.
+fn start_extension(
+    output: &Path,
+    cp_path: &Path,
+    cp: &Checkpoint,
+    new_scene: &str,
+) -> Result<(), RunError> {
+    let fail = |what: &str, e: &dyn std::fmt::Display| {
+        RunError::Failed(format!("{}: --extend: {what}: {e}", output.display()))
+    };
+    if cp.scene != new_scene {
+        let mut sealed = cp.clone();
+        sealed.scene = new_scene.to_string();
+        checkpoint::write_atomic(cp_path, &sealed)
+            .map_err(|e| fail(&format!("rewriting {}", cp_path.display()), &e))?;
+    }
+    let f = hdf5::File::open_rw(output).map_err(|e| fail("reopening the output", &e))?;
+    let edit = || -> hdf5::Result<()> {
+        for g in REWRITTEN {
+            if f.link_exists(g) {
+                f.unlink(g)?;
+            }
+        }
+        crate::io::h5::attr_str(&f, "scene", new_scene)?;
+        crate::io::h5::attr_str(&f, "status", "running")?;
+        f.flush()
+    };
+    edit().map_err(|e| fail("preparing the output", &e))?;
+    f.close().map_err(|e| fail("closing the output", &e))
+}
+
+/// The parts of a checkpoint that `Checkpoint::verify` does not know: the population's
+/// state and the best configuration.
+fn check_extras(
+    cp: &Checkpoint,
+    path: &Path,
+    slots: usize,
+    n: usize,
+    n_types: usize,
+) -> Result<(), InputError> {
+    let bad = |m: String| {
+        InputError(format!(
+            "{}: the checkpoint does not fit the run: {m}",
+            path.display()
+        ))
+    };
+    if let Some(p) = &cp.population {
+        if p.log_weights.len() != slots || p.ancestors.len() != slots {
+            return Err(bad(format!(
+                "population has {} weights and {} ancestors for {slots} replicas",
+                p.log_weights.len(),
+                p.ancestors.len()
+            )));
+        }
+        if p.ancestors.iter().any(|&a| a >= slots) {
+            return Err(bad(
+                "population.ancestors names a replica beyond the run".into()
+            ));
+        }
+    }
+    if let Some(b) = &cp.best {
+        if b.x.len() != n || b.types.len() != n || b.slot >= slots || b.replica >= slots {
+            return Err(bad("best does not fit the mesh or the slots".into()));
+        }
+        if b.types.iter().any(|&t| t as usize >= n_types)
+            || b.x.iter().flatten().any(|v| !v.is_finite())
+        {
+            return Err(bad("best holds a bad type or a non-finite position".into()));
+        }
+    }
+    Ok(())
+}
+
