@@ -371,21 +371,24 @@ pub fn vertex_count(p: u32, q: u32) -> u64 {
     10 * (p * p + p * q + q * q) + 2
 }
 
-/// Bytes a run holds at its peak, for each vertex of each replica (measured: see
-/// `memory_estimate`).
+/// Bytes a run holds at its peak for each vertex of each replica: the chain
+/// (positions, types, triangle normals, swap tables), a frame and a checkpoint in flight
+/// (its JSON text twice), the quench's buffers. Measured peak resident memory grows by
+/// 300-450 B per replica and vertex ((10,5) with 1, 128 and 512 restarts; (30,30) with
+/// 1 and 16); this rounds up.
 pub const BYTES_PER_REPLICA_VERTEX: u64 = 600;
-/// What a run holds whatever its size (the program, HDF5, the mesh of a small shell).
-pub const BYTES_BASE: u64 = 64 << 20;
+/// Bytes per vertex whatever the replicas (the mesh and the first chain: about 600
+/// measured at (30,30)), rounded up.
+pub const BYTES_PER_VERTEX: u64 = 1000;
+/// What a run holds whatever its size (the program and HDF5: about 17 MB measured).
+pub const BYTES_BASE: u64 = 32 << 20;
 
-/// The memory a run of `scene` on `n` vertices needs at its peak, from measurements of
-/// peak resident memory against replicas and N (docs/users.md): per replica and vertex
-/// the chain (positions, types, triangle normals, swap tables), a frame and a
-/// checkpoint in flight (its JSON text twice), the quench's buffers; plus the mesh.
+/// The memory a run of `scene` on `n` vertices needs at its peak (an upper estimate;
+/// see the constants).
 pub fn memory_estimate(scene: &Scene, n: u64) -> u64 {
     let r = scene.sampler.replicas as u64;
-    // The mesh: positions, rings, edges with wings, triangles (about 200 B a vertex).
     BYTES_BASE
-        .saturating_add(n.saturating_mul(200))
+        .saturating_add(n.saturating_mul(BYTES_PER_VERTEX))
         .saturating_add(r.saturating_mul(n).saturating_mul(BYTES_PER_REPLICA_VERTEX))
 }
 

@@ -61,10 +61,11 @@ fn resume_after_sigkill_matches_an_uninterrupted_run() {
         "-q",
     ]);
     let full = t0.elapsed();
-    assert!(
-        !checkpoint_of(&whole).exists(),
-        "a complete run leaves no checkpoint"
-    );
+    // A complete run at constant temperatures keeps the end of its sampling (for
+    // `vesica resume --extend`).
+    let kept =
+        vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&whole)).unwrap()).unwrap();
+    assert_eq!(kept.done, 3000);
     // Kill at several moments spread over the run.
     let mut resumed = 0;
     for (k, frac) in [0.05, 0.2, 0.35, 0.5, 0.65].iter().enumerate() {

@@ -256,12 +256,17 @@ fn resumes_bit_for_bit(name: &str, text: &str, kill_at: u64, int_at: u64) {
         let cp =
             vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&out)).unwrap()).unwrap();
         assert!(
-            cp.done >= at && cp.done < 2000,
+            cp.done >= at && cp.done <= 2000,
             "{name}: resumes from {}",
             cp.done
         );
         run_ok(&["resume", out.to_str().unwrap(), "-q", "--threads", "1"]);
-        assert!(!checkpoint_of(&out).exists());
+        // Kept by a run at constant temperature (for --extend), removed otherwise.
+        assert_eq!(
+            checkpoint_of(&out).exists(),
+            checkpoint_of(&whole).exists(),
+            "{name}"
+        );
         assert_same_datasets(&whole, &out, &format!("{name}: after {sig} and resume"));
     }
 }

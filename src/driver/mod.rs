@@ -34,11 +34,11 @@ use crate::model::Energies;
 use crate::sampler::TemperaturePlan;
 use crate::scene::{Ladder, LoadedScene, SamplerKind, Scene};
 use crate::setup::{check_memory, load_initial, resolve_types, run_info, temperature_plan};
-use control::{Control, Halt, TimeLimit};
 pub use control::{request_checkpoint, request_stop};
+use control::{Control, Halt, TimeLimit};
 pub use ensemble::{Ensemble, SlotReading, Start};
-pub use progress::{log_line, Progress};
 use progress::Reporter;
+pub use progress::{log_line, Progress};
 pub use resume::{extendable, resume, resume_with, ResumeOptions};
 use triggers::{Every, Triggers};
 
@@ -244,13 +244,7 @@ fn checkpoint_of(ens: &dyn Ensemble, info: &RunInfo, c: &Counters, started: Inst
 
 /// How a run that stops early ends: the file marked interrupted (its last checkpoint
 /// was sent before) and the error that says why.
-fn halted(
-    h: Halt,
-    writer: Writer,
-    opts: &RunOptions,
-    cp_path: PathBuf,
-    done: u64,
-) -> RunError {
+fn halted(h: Halt, writer: Writer, opts: &RunOptions, cp_path: PathBuf, done: u64) -> RunError {
     if let Err(e) = writer.interrupt() {
         return RunError::Failed(e.to_string());
     }
@@ -378,7 +372,9 @@ fn drive(
         if take_checkpoint_request_now() {
             // SIGUSR1: on disk before the run goes on, so the line below tells the truth.
             let cp = checkpoint_of(ens.as_ref(), info, &c, started);
-            writer.checkpoint_sync(cp, cp_path.clone()).map_err(RunError::Failed)?;
+            writer
+                .checkpoint_sync(cp, cp_path.clone())
+                .map_err(RunError::Failed)?;
             last_checkpoint = Instant::now();
             if opts.progress != Progress::Quiet {
                 log_line(&format!(
@@ -408,7 +404,9 @@ fn drive(
         // The end of sampling: what a stop in the quench resumes from, and what
         // `--extend` continues.
         let cp = checkpoint_of(ens.as_ref(), info, &c, started);
-        writer.checkpoint_sync(cp, cp_path.clone()).map_err(RunError::Failed)?;
+        writer
+            .checkpoint_sync(cp, cp_path.clone())
+            .map_err(RunError::Failed)?;
     }
     let _ = take_checkpoint_request_now();
 

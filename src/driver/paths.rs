@@ -77,7 +77,10 @@ pub(super) fn check_checkpoint_path(
     }
     if let Some(dir) = cp.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
-            return Err(fail(format!("is in {}, which is not a directory", dir.display())));
+            return Err(fail(format!(
+                "is in {}, which is not a directory",
+                dir.display()
+            )));
         }
     }
     match std::fs::symlink_metadata(cp) {
@@ -92,8 +95,7 @@ pub(super) fn check_checkpoint_path(
                 Ok(())
             } else {
                 Err(fail(
-                    "exists and is not a vesica checkpoint; remove it or name another path"
-                        .into(),
+                    "exists and is not a vesica checkpoint; remove it or name another path".into(),
                 ))
             }
         }

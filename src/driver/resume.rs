@@ -113,7 +113,9 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
     if let Some(m) = o.extend {
         extendable(old).map_err(|why| bad(format!("--extend: cannot extend this run: {why}")))?;
         scene.sampler.sweeps = old.sampler.sweeps.checked_add(m).ok_or_else(|| {
-            bad(format!("--extend {m}: the total number of sweeps overflows"))
+            bad(format!(
+                "--extend {m}: the total number of sweeps overflows"
+            ))
         })?;
         scene.validate(&loaded.path)?;
         if complete && !cp_path.exists() {
@@ -302,4 +304,3 @@ fn check_extras(
     }
     Ok(())
 }
-

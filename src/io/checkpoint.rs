@@ -349,7 +349,12 @@ impl Checkpoint {
                 ));
             }
             for (what, got, every, extra) in [
-                ("samples_written", self.samples_written, se, self.extra_samples),
+                (
+                    "samples_written",
+                    self.samples_written,
+                    se,
+                    self.extra_samples,
+                ),
                 ("frames_written", self.frames_written, fe, 0),
             ] {
                 let want = (1 + self.done / every.max(1)).saturating_add(extra);

@@ -18,10 +18,7 @@ pub(super) fn check(c: &Check, o: &OutputSpec) -> Checked {
         // directory or a foreign file) is checked when the output is known, before
         // anything is written (driver::paths).
         let last = Path::new(cp).file_name();
-        let dots = cp
-            .rsplit('/')
-            .next()
-            .is_some_and(|l| l == "." || l == "..");
+        let dots = cp.rsplit('/').next().is_some_and(|l| l == "." || l == "..");
         if cp.is_empty()
             || cp.ends_with('/')
             || dots

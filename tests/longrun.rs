@@ -1,0 +1,588 @@
+//! Long runs on clusters, end to end through the binary: SIGTERM during the final quench
+//! (checkpoint, exit 130, resume finishes it bitwise), `--max-hours` (exit 3, a chain of
+//! jobs ends bitwise), SIGUSR1 (a checkpoint and the run goes on, bitwise), `resume
+//! --extend` (run(n) + extend(m) = run(n + m) bitwise at constant temperature, refused
+//! where it makes no sense), the log lines' timestamps and the quench's progress, the
+//! checkpoint path rules, and the bounds on --threads and memory.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use common::*;
+
+/// Two-component tempering at constant temperatures, with a quench.
+const CONSTANT: &str = r#"
+seed = 5
+[mesh]
+p = 4
+q = 2
+[material]
+line_tension = 0.002
+[[material.types]]
+name = "hard"
+eps = 2.0
+kappa = 0.3
+fraction = 0.95
+[[material.types]]
+name = "soft"
+eps = 1.0
+kappa = 0.01
+fraction = 0.05
+[sampler]
+kind = "tempering"
+sweeps = 600
+replicas = 3
+t_min = 1e-4
+t_max = 1.3e-4
+exchange_every = 7
+quench = true
+[output]
+sample_every = 25
+frame_every = 100
+checkpoint_every = 150
+"#;
+
+/// One test at a time: a child inherits the HDF5 files another test has open here.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn status(out: &Path) -> String {
+    vesica::io::h5::read_attr_str(&hdf5::File::open(out).unwrap(), "status").unwrap()
+}
+
+fn code_of(args: &[&str]) -> (Option<i32>, String) {
+    let o = vesica().args(args).output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// A child whose stderr lines arrive on a channel (and are kept).
+struct Watched {
+    child: Child,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Watched {
+    fn spawn(args: &[&str]) -> Watched {
+        let mut child = vesica()
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let err = child.stderr.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for l in BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(l);
+            }
+        });
+        Watched {
+            child,
+            lines,
+            seen: vec![],
+        }
+    }
+
+    /// Waits (at most 60 s) for a line containing `text`; false if the process ended first.
+    fn wait_line(&mut self, text: &str) -> bool {
+        loop {
+            match self.lines.recv_timeout(Duration::from_secs(60)) {
+                Ok(l) => {
+                    let hit = l.contains(text);
+                    self.seen.push(l);
+                    if hit {
+                        return true;
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => return false,
+                Err(mpsc::RecvTimeoutError::Timeout) => panic!("no line {text:?} in 60 s"),
+            }
+        }
+    }
+
+    fn finish(mut self) -> (Option<i32>, Vec<String>) {
+        let code = self.child.wait().unwrap().code();
+        self.seen.extend(self.lines.iter());
+        (code, self.seen)
+    }
+}
+
+fn assert_timestamped(lines: &[String]) {
+    for l in lines.iter().filter(|l| !l.starts_with("vesica: ")) {
+        let ts = l.split(' ').next().unwrap();
+        let ok = ts.len() == 20
+            && ts.ends_with('Z')
+            && ts.as_bytes()[10] == b'T'
+            && ts[..4].chars().all(|c| c.is_ascii_digit());
+        assert!(ok, "a log line without a UTC timestamp: {l:?}");
+    }
+}
+
+fn kept_checkpoint(out: &Path) -> vesica::io::checkpoint::Checkpoint {
+    vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap()
+}
+
+#[test]
+fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let mut iterations = 4000;
+    loop {
+        // A tolerance below rounding: every quench runs to its step limit.
+        let text = format!("{CONSTANT}\n",).replace(
+            "quench = true",
+            &format!(
+                "quench = true\nquench_tolerance = 1e-18\nquench_max_iterations = {iterations}"
+            ),
+        );
+        let scene = write_scene(dir.path(), "q.toml", &text);
+        let whole = dir.path().join("whole.h5");
+        let out = dir.path().join("int.h5");
+        for p in [&whole, &out] {
+            let _ = std::fs::remove_file(p);
+            let _ = std::fs::remove_file(checkpoint_of(p));
+        }
+        run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+        let mut w = Watched::spawn(&["run", s(&scene), "-o", s(&out), "--threads", "2"]);
+        assert!(w.wait_line("quench: 3 configurations and the best"));
+        signal(&w.child, "TERM");
+        let (code, lines) = w.finish();
+        assert_timestamped(&lines);
+        if code == Some(0) {
+            // The quench ended before the signal arrived: a longer one.
+            assert!(
+                iterations < 200_000,
+                "every SIGTERM landed after the quench"
+            );
+            iterations *= 4;
+            continue;
+        }
+        assert_eq!(code, Some(130), "{lines:?}");
+        assert_eq!(status(&out), "interrupted");
+        assert!(
+            !hdf5::File::open(&out).unwrap().link_exists("final"),
+            "no final records from a stopped quench"
+        );
+        let cp = kept_checkpoint(&out);
+        assert_eq!(cp.done, 600, "the checkpoint is the end of sampling");
+        let last = lines.last().unwrap();
+        assert!(last.contains("interrupted after 600 sweeps"), "{last}");
+        // Resumed on one thread: the quench is done again, exactly.
+        let r = vesica()
+            .args(["resume", s(&out), "--threads", "1"])
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains("quench slot 0: NOT converged after"), "{err}");
+        assert_same_datasets(&whole, &out, "after SIGTERM in the quench and resume");
+        break;
+    }
+}
+
+/// A run chained through time-limited jobs: `--max-hours` far below one block stops
+/// each process after its first block (exit 3); the resumes continue until the run is
+/// complete, the one that starts at the quench finishing it.
+#[test]
+fn max_hours_stops_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let text = CONSTANT
+        .replace("sweeps = 600", "sweeps = 300")
+        .replace("exchange_every = 7", "exchange_every = 25");
+    let scene = write_scene(dir.path(), "c.toml", &text);
+    let whole = dir.path().join("whole.h5");
+    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+    let out = dir.path().join("chain.h5");
+    let h = "1e-9";
+    let (code, err) = code_of(&["run", s(&scene), "-o", s(&out), "-q", "--max-hours", h]);
+    assert_eq!(code, Some(3), "{err}");
+    assert!(
+        err.contains("time limit of --max-hours 0.000000001 reached after 25 sweeps"),
+        "{err}"
+    );
+    assert_eq!(status(&out), "interrupted");
+    assert_eq!(kept_checkpoint(&out).done, 25);
+    let mut jobs = 1;
+    let mut dones = vec![25];
+    loop {
+        let (code, err) = code_of(&["resume", s(&out), "-q", "--max-hours", h]);
+        jobs += 1;
+        assert!(jobs < 40, "the chain does not end");
+        match code {
+            Some(3) => dones.push(kept_checkpoint(&out).done),
+            Some(0) => break,
+            c => panic!("resume exited {c:?}: {err}"),
+        }
+    }
+    // One block per job (every 25 sweeps), then one job stopped before the quench
+    // (at 300) and one that quenched.
+    let expect: Vec<u64> = (1..=12).map(|k| 25 * k).collect();
+    assert_eq!(dones, expect);
+    assert_eq!(jobs, 13);
+    assert_same_datasets(&whole, &out, "after a chain of --max-hours jobs");
+    // Bad limits are bad input: exit 2, nothing written.
+    for bad in ["0", "-1", "nan", "inf", "-0"] {
+        let o = dir.path().join("bad.h5");
+        let arg = format!("--max-hours={bad}");
+        let (code, err) = code_of(&["run", s(&scene), "-o", s(&o), &arg]);
+        assert_eq!(code, Some(2), "--max-hours {bad}: {err}");
+        assert!(
+            err.contains("--max-hours") && err.contains("finite number of hours > 0"),
+            "{err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!o.exists() && !checkpoint_of(&o).exists());
+        let (code, _) = code_of(&["resume", s(&out), &arg]);
+        assert_eq!(code, Some(2));
+    }
+}
+
+#[test]
+fn sigusr1_writes_a_checkpoint_and_the_run_goes_on_bitwise() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let mut sweeps = 3000;
+    loop {
+        let text = CONSTANT.replace("sweeps = 600", &format!("sweeps = {sweeps}"));
+        let scene = write_scene(dir.path(), "u.toml", &text);
+        let whole = dir.path().join("whole.h5");
+        let out = dir.path().join("usr1.h5");
+        for p in [&whole, &out] {
+            let _ = std::fs::remove_file(p);
+        }
+        run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+        let mut w = Watched::spawn(&["run", s(&scene), "-o", s(&out)]);
+        wait_for(&checkpoint_of(&out));
+        signal(&w.child, "USR1");
+        let got = w.wait_line("SIGUSR1: checkpoint of sweep");
+        // Read at once: the run goes on and replaces it at its next checkpoint.
+        let taken = std::fs::read(checkpoint_of(&out)).ok();
+        let (code, lines) = w.finish();
+        assert_eq!(code, Some(0), "{lines:?}");
+        if !got {
+            assert!(sweeps < 100_000, "every SIGUSR1 landed after the end");
+            sweeps *= 4;
+            continue;
+        }
+        assert_timestamped(&lines);
+        let line = lines.iter().find(|l| l.contains("SIGUSR1")).unwrap();
+        let at: u64 = line
+            .split("sweep ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap();
+        assert!(at > 0 && at < sweeps, "{line}");
+        if let Some(bytes) = taken {
+            // Unless a periodic checkpoint replaced it between the line and the read.
+            let cp = vesica::io::checkpoint::decode(&bytes).unwrap();
+            assert!(cp.done >= at, "{} < {at}", cp.done);
+        }
+        assert_same_datasets(&whole, &out, "after SIGUSR1");
+        break;
+    }
+}
+
+#[test]
+fn extend_continues_a_constant_temperature_run_bitwise() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "c.toml", CONSTANT);
+    let whole = dir.path().join("whole.h5");
+    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+    // The complete run keeps the end of its sampling, before the quench.
+    let cp = kept_checkpoint(&whole);
+    assert_eq!(cp.done, 600);
+    let out = dir.path().join("ext.h5");
+    run_ok(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "-q",
+        "--set",
+        "sampler.sweeps=200",
+    ]);
+    assert_eq!(status(&out), "complete");
+    // The analysis of the old final shape goes with it.
+    run_ok(&["analyze", s(&out)]);
+    run_ok(&["resume", s(&out), "--extend", "150", "-q", "--threads", "1"]);
+    let o = run_ok(&["resume", s(&out), "--extend", "250", "-q"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("600 sweeps"));
+    assert_same_datasets(
+        &whole,
+        &out,
+        "run(200) + extend(150) + extend(250) vs run(600)",
+    );
+    let f = hdf5::File::open(&out).unwrap();
+    let stored = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+    let g = hdf5::File::open(&whole).unwrap();
+    assert_eq!(stored, vesica::io::h5::read_attr_str(&g, "scene").unwrap());
+    assert!(f.link_exists("h5md") && !f.link_exists("analysis"));
+    drop((f, g));
+    run_ok(&["energy", s(&out)]);
+
+    // Restarts at a constant temperature too.
+    let anneal = CONSTANT
+        .replace("kind = \"tempering\"", "kind = \"anneal\"")
+        .replace("replicas = 3", "replicas = 2")
+        + "[sampler.schedule]\nkind = \"constant\"\nt_start = 1e-4\n";
+    let scene = write_scene(dir.path(), "a.toml", &anneal);
+    let whole = dir.path().join("awhole.h5");
+    let out = dir.path().join("aext.h5");
+    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+    run_ok(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "-q",
+        "--set",
+        "sampler.sweeps=300",
+    ]);
+    run_ok(&["resume", s(&out), "--extend", "300", "-q"]);
+    assert_same_datasets(&whole, &out, "restarts: run(300) + extend(300) vs run(600)");
+}
+
+#[test]
+fn extend_is_refused_where_it_makes_no_sense() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let refused = |out: &Path, args: &[&str], says: &str| {
+        let before = std::fs::read(out).unwrap();
+        let mut all = vec!["resume", s(out)];
+        all.extend_from_slice(args);
+        let (code, err) = code_of(&all);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert_eq!(
+            std::fs::read(out).unwrap(),
+            before,
+            "a refusal changed the file"
+        );
+    };
+    // An anneal whose schedule has ended: its checkpoint is not kept, and --extend says why.
+    let scene = write_scene(dir.path(), "s.toml", SMALL);
+    let out = dir.path().join("anneal.h5");
+    run_ok(&["run", s(&scene), "-o", s(&out), "-q"]);
+    assert!(!checkpoint_of(&out).exists());
+    refused(&out, &["--extend", "100"], "linear schedule");
+    refused(&out, &["--extend", "0"], "--extend: 0 is out of range");
+    // Population annealing.
+    let pop = SMALL.replace(
+        "sweeps = 300",
+        "sweeps = 300\nkind = \"population\"\nreplicas = 4",
+    );
+    let scene = write_scene(dir.path(), "p.toml", &pop);
+    let out = dir.path().join("pop.h5");
+    run_ok(&["run", s(&scene), "-o", s(&out), "-q"]);
+    refused(
+        &out,
+        &["--extend", "100"],
+        "population annealing cannot be extended",
+    );
+    // A constant-temperature run whose checkpoint was removed.
+    let scene = write_scene(
+        dir.path(),
+        "c.toml",
+        &CONSTANT.replace("sweeps = 600", "sweeps = 100"),
+    );
+    let out = dir.path().join("c.h5");
+    run_ok(&["run", s(&scene), "-o", s(&out), "-q"]);
+    std::fs::remove_file(checkpoint_of(&out)).unwrap();
+    refused(&out, &["--extend", "100"], "no checkpoint to continue from");
+    // Beyond the sweep limit of a scene.
+    run_ok(&["run", s(&scene), "-o", s(&out), "-q", "--force"]);
+    refused(&out, &["--extend", "18446744073709551615"], "overflows");
+}
+
+/// A constant run of n sweeps that is not a multiple of sample_every took a sample at
+/// n; extended, that row stays (docs/users.md) and everything resumes consistently.
+#[test]
+fn extend_off_the_sample_grid_keeps_the_extra_row() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "c.toml", CONSTANT);
+    let out = dir.path().join("off.h5");
+    run_ok(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "-q",
+        "--set",
+        "sampler.sweeps=210",
+    ]);
+    run_ok(&["resume", s(&out), "--extend", "390", "-q"]);
+    let f = hdf5::File::open(&out).unwrap();
+    let steps = f
+        .dataset("samples/step")
+        .unwrap()
+        .read_raw::<i64>()
+        .unwrap();
+    let mut want: Vec<i64> = (0..=600).step_by(25).collect();
+    want.insert(9, 210);
+    assert_eq!(steps, want);
+    drop(f);
+    let cp = kept_checkpoint(&out);
+    assert_eq!((cp.done, cp.extra_samples), (600, 1));
+}
+
+#[test]
+fn the_checkpoint_path_is_the_runs_own_file() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = write_scene(d, "s.toml", SMALL);
+    let out = d.join("o.h5");
+    std::fs::create_dir(d.join("adir")).unwrap();
+    std::fs::write(d.join("notes.txt"), "mine").unwrap();
+    std::fs::write(d.join("base.toml"), "seed = 1\n").unwrap();
+    let based = write_scene(
+        d,
+        "b.toml",
+        &format!("base = \"base.toml\"\n{SMALL}").replace("seed = 7", ""),
+    );
+    let cases: [(&Path, &str, &str); 8] = [
+        (&scene, "o.h5", "is the output file itself"),
+        (&scene, "./o.h5", "is the output file itself"),
+        (&scene, "s.toml", "is the scene file"),
+        (&based, "base.toml", "is the base scene"),
+        (&scene, "adir", "is a directory"),
+        (&scene, "notes.txt", "is not a vesica checkpoint"),
+        (&scene, "o.h5.lock", "lock file"),
+        (&scene, "missing/c.ckpt", "not a directory"),
+    ];
+    for (sc, cp, says) in cases {
+        let keep: Vec<(PathBuf, Vec<u8>)> = ["s.toml", "b.toml", "base.toml", "notes.txt"]
+            .iter()
+            .map(|n| (d.join(n), std::fs::read(d.join(n)).unwrap()))
+            .collect();
+        let set = format!("output.checkpoint=\"{cp}\"");
+        let (code, err) = code_of(&["run", s(sc), "-o", s(&out), "-q", "--set", &set]);
+        assert_eq!(code, Some(2), "{cp}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("output.checkpoint") && err.contains(says),
+            "{cp}: {err}"
+        );
+        assert!(
+            !out.exists() && !d.join("o.h5.lock").exists(),
+            "{cp}: something was written"
+        );
+        for (p, bytes) in keep {
+            assert_eq!(
+                std::fs::read(&p).unwrap(),
+                bytes,
+                "{cp}: {} changed",
+                p.display()
+            );
+        }
+    }
+    // "." and "" say they name no file.
+    for cp in [".", "", "sub/..", "x/"] {
+        let set = format!("output.checkpoint=\"{cp}\"");
+        let (code, err) = code_of(&["run", s(&scene), "-o", s(&out), "-q", "--set", &set]);
+        assert_eq!(code, Some(2), "{cp:?}: {err}");
+        assert!(err.contains("does not name a file"), "{cp:?}: {err}");
+    }
+    // A relative checkpoint lives beside the output, whatever the working directory:
+    // run from one directory, extended from another.
+    let sub = d.join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    let constant = write_scene(
+        d,
+        "c.toml",
+        &CONSTANT.replace("sweeps = 600", "sweeps = 100"),
+    );
+    let out = sub.join("o.h5");
+    let o = vesica()
+        .args([
+            "run",
+            s(&constant),
+            "-o",
+            "sub/o.h5",
+            "-q",
+            "--set",
+            "output.checkpoint=\"my.ckpt\"",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(sub.join("my.ckpt").exists() && !d.join("my.ckpt").exists());
+    let o = vesica()
+        .args(["resume", "o.h5", "--extend", "50", "-q"])
+        .current_dir(&sub)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(status(&out), "complete");
+}
+
+#[test]
+fn threads_and_memory_are_bounded_before_anything_is_written() {
+    let _s = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "s.toml", SMALL);
+    let out = dir.path().join("o.h5");
+    let most = vesica::commands::max_threads();
+    for t in ["100000".to_string(), (most + 1).to_string(), "0".into()] {
+        let (code, err) = code_of(&["run", s(&scene), "-o", s(&out), "--threads", &t]);
+        assert_eq!(code, Some(2), "--threads {t}: {err}");
+        assert!(
+            err.contains(&format!(
+                "--threads: {t} is out of range: must be 1 to {most}"
+            )),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    run_ok(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "-q",
+        "--threads",
+        &most.to_string(),
+    ]);
+    // 4096 replicas of the largest mesh: about 1 TB, more than any machine here.
+    let (code, err) = code_of(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&dir.path().join("big.h5")),
+        "--set",
+        "mesh.p=100",
+        "--set",
+        "mesh.q=100",
+        "--set",
+        "sampler.replicas=4096",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("sampler.replicas") && err.contains("4096 replicas of N = 300002"),
+        "{err}"
+    );
+    assert!(err.contains("of memory, more than the"), "{err}");
+    assert!(!dir.path().join("big.h5").exists());
+}
