@@ -140,7 +140,7 @@ pub(super) fn quench_stage(
     let bar = (shown && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(jobs as u64);
         b.set_style(
-            ProgressStyle::with_template("quench {bar:30} {pos}/{len}  {msg}  {elapsed}")
+            ProgressStyle::with_template("quench {bar:20} {pos}/{len}  {msg}  {elapsed}")
                 .expect("template"),
         );
         b
@@ -193,7 +193,7 @@ fn report(
     let mut last_line = Instant::now();
     while let Err(crossbeam_channel::RecvTimeoutError::Timeout) = rx.recv_timeout(TICK) {
         let (done, steps, force) = w.summary();
-        let msg = format!("FIRE step {steps}, max force {force:.1e} -> {tol:.0e}");
+        let msg = format!("FIRE step {steps}, max force {force:.1e} (to {tol:.0e})");
         if let Some(b) = bar {
             b.set_position(done as u64);
             b.set_message(msg);
