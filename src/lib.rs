@@ -5,7 +5,12 @@
 //! (moves, Metropolis, HMC), `sampler` (tempering, population annealing, schedules),
 //! `scene` (the TOML schema and its validation), `analysis` (shape measures), `io` (the
 //! HDF5 file, checkpoints, exports), `setup` (scene to a run's parts), `driver` (a run as
-//! stages), `sweep`, `commands` (one per CLI command).
+//! stages), `sweep`, `commands` (one per CLI command), `console` (printing that never
+//! panics on a closed pipe).
+// First: its `println!`/`eprintln!` (which never panic on a closed pipe) shadow std's
+// in every module below.
+#[macro_use]
+pub mod console;
 pub mod analysis;
 pub mod commands;
 pub mod driver;

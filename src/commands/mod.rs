@@ -2,6 +2,8 @@
 //! only parses the command line and maps the result to an exit code.
 
 mod energy;
+mod help;
+mod info;
 mod mesh;
 mod run;
 
@@ -9,6 +11,8 @@ use std::path::Path;
 use std::process::ExitCode;
 
 pub use energy::{check_energy, recompute};
+pub use help::{completions, man};
+pub use info::{gather as gather_info, info, Info};
 pub use mesh::describe_mesh;
 pub use run::{
     catch_signals, check_max_hours, max_threads, print_summary, resume, run, set_threads,

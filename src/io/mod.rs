@@ -9,6 +9,7 @@ pub mod fault;
 pub mod h5;
 pub mod h5md;
 pub mod lock;
+pub mod provenance;
 pub mod reader;
 pub mod writer;
 pub mod xdmf;

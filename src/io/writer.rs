@@ -225,6 +225,7 @@ impl Writer {
             }
         }
         attr_str(&file, "status", "running")?;
+        super::provenance::begin(&file, false)?;
         let state = FileState::new(file, info, Some((samples, frames)), swmr, space)?;
         Ok(Self::spawn(state, path, false))
     }
@@ -596,6 +597,7 @@ fn write_header(file: &hdf5::File, info: &RunInfo) -> hdf5::Result<()> {
     attr_str(file, "terms", &info.terms.join(","))?;
     attr_str(file, "sampler", &info.sampler)?;
     attr(file, "slots", r as i64)?;
+    super::provenance::begin(file, true)?;
 
     let g = file.create_group("mesh")?;
     let tri: Vec<i32> = mesh.triangles.iter().flatten().map(|&v| v as i32).collect();
@@ -904,6 +906,8 @@ impl FileState {
             Record::Interrupted => {
                 self.ensure(RECORD_SLACK, "marking the output interrupted")?;
                 self.leave_swmr()?;
+                super::provenance::end(self.file()?, "interrupted")
+                    .map_err(self.h5("the provenance"))?;
                 attr_str(self.file()?, "status", "interrupted").map_err(self.h5("the status"))?;
                 self.flush()?;
             }
@@ -1029,6 +1033,7 @@ impl FileState {
         let file = self.file()?;
         attr(file, "wall_seconds", f.wall_seconds).map_err(&e)?;
         attr(file, "threads", f.threads as i64).map_err(&e)?;
+        super::provenance::end(file, "complete").map_err(&e)?;
         attr_str(file, "status", "complete").map_err(&e)?;
         drop(e);
         self.flush()
