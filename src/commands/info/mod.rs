@@ -7,7 +7,8 @@
 //! that another process is writing (its lock is held) cannot be opened while HDF5 locks
 //! it: then the summary is what the lock file and the checkpoint tell.
 
-use std::fmt::Write as _;
+mod text;
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -18,6 +19,21 @@ use crate::io::h5::read_attr_str;
 use crate::io::provenance::{self, Provenance};
 use crate::io::reader::VesicaFile;
 use crate::model::TERM_NAMES;
+
+/// Name-value pairs kept in order, written to JSON as an object (`{"stretch": 1e-3}`).
+#[derive(Debug, Clone, Default)]
+pub struct Named<T>(pub Vec<(String, T)>);
+
+impl<T: Serialize> Serialize for Named<T> {
+    fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = ser.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
+    }
+}
 
 #[derive(Debug, Serialize)]
 pub struct Info {
@@ -57,8 +73,8 @@ pub struct SceneInfo {
     pub line_tension: f64,
     pub pressure: f64,
     pub terms: Vec<String>,
-    /// (name, count) per vertex type.
-    pub types: Vec<(String, i64)>,
+    /// Vertices of each type, by name.
+    pub types: Named<i64>,
     /// "anneal", "tempering" or "population".
     pub sampler: String,
     pub slots: i64,
@@ -98,7 +114,7 @@ pub struct SlotInfo {
     pub temperature: Option<f64>,
     pub energy_per_vertex: f64,
     /// Each term present, per vertex.
-    pub terms_per_vertex: Vec<(String, f64)>,
+    pub terms_per_vertex: Named<f64>,
     /// Before the final quench, per vertex (complete runs with a quench).
     pub before_quench_per_vertex: Option<f64>,
     pub quench_converged: Option<bool>,
@@ -126,12 +142,20 @@ fn utc_mtime(path: &Path) -> Option<String> {
 }
 
 fn checkpoint_info(path: PathBuf) -> Option<CheckpointInfo> {
+    let read = crate::io::checkpoint::read(&path);
+    describe_checkpoint(path, &read)
+}
+
+fn describe_checkpoint(
+    path: PathBuf,
+    read: &Result<crate::io::checkpoint::Checkpoint, InputError>,
+) -> Option<CheckpointInfo> {
     if !path.exists() {
         return None;
     }
-    let (done, error) = match crate::io::checkpoint::read(&path) {
+    let (done, error) = match read {
         Ok(cp) => (Some(cp.done), None),
-        Err(e) => (None, Some(e.0)),
+        Err(e) => (None, Some(e.0.clone())),
     };
     Some(CheckpointInfo {
         written: utc_mtime(&path),
@@ -194,10 +218,12 @@ fn slots(f: &VesicaFile, complete: bool, n: f64, r: usize) -> Vec<SlotInfo> {
                 from: if complete { "final" } else { "last sample" }.into(),
                 temperature: temperature.as_ref().and_then(|t| t.get(k).copied()),
                 energy_per_vertex: total[k] / n,
-                terms_per_vertex: per_term
-                    .iter()
-                    .filter_map(|(t, v)| Some((t.clone(), v.get(k)? / n)))
-                    .collect(),
+                terms_per_vertex: Named(
+                    per_term
+                        .iter()
+                        .filter_map(|(t, v)| Some((t.clone(), v.get(k)? / n)))
+                        .collect(),
+                ),
                 before_quench_per_vertex: before.as_ref().and_then(|b| Some(b.get(k)? / n)),
                 quench_converged: converged.as_ref().and_then(|c| Some(*c.get(k)? != 0)),
                 shape_class: analysis
@@ -244,11 +270,13 @@ fn scene_info(f: &VesicaFile) -> Result<(SceneInfo, Option<PathBuf>), InputError
             .filter(|s| !s.is_empty())
             .map(String::from)
             .collect(),
-        types: type_names
-            .split(',')
-            .map(String::from)
-            .zip(counts)
-            .collect(),
+        types: Named(
+            type_names
+                .split(',')
+                .map(String::from)
+                .zip(counts)
+                .collect(),
+        ),
         sampler: read_attr_str(root, "sampler").unwrap_or_default(),
         slots: need_i("slots")?,
         sweeps: scene.as_ref().map(|s| s.sampler.sweeps),
@@ -283,6 +311,46 @@ fn next_step(
     }
 }
 
+/// A file HDF5 keeps locked while another process writes it: what the lock file and
+/// the checkpoint (at its default place, `OUT.h5.checkpoint`) say.
+fn while_written(path: &Path, writer: Option<Writer>) -> Info {
+    let cp_path = crate::io::checkpoint::path_for(path, None);
+    let read = crate::io::checkpoint::read(&cp_path);
+    let sweeps_total = read.as_ref().ok().and_then(|c| {
+        let name = PathBuf::from(format!("{}:scene", cp_path.display()));
+        Some(
+            crate::scene::parse(&name, &c.scene, &[])
+                .ok()?
+                .scene
+                .sampler
+                .sweeps,
+        )
+    });
+    let sweeps_done = read.as_ref().ok().map(|c| c.done);
+    let checkpoint = describe_checkpoint(cp_path, &read);
+    let next = next_step(path, "running", &writer, checkpoint.as_ref());
+    Info {
+        file: path.to_path_buf(),
+        status: "running".into(),
+        writer,
+        program_version: None,
+        scene: None,
+        progress: Progress {
+            sweeps_done,
+            sweeps_total,
+            samples: None,
+            frames: None,
+            checkpoint,
+        },
+        slots: Vec::new(),
+        best: None,
+        exchange_acceptance: None,
+        wall_seconds: None,
+        provenance: None,
+        next,
+    }
+}
+
 /// Everything `vesica info` reports about `path`.
 pub fn gather(path: &Path) -> Result<Info, InputError> {
     let writer = crate::io::lock::holder(path).map(|h| Writer {
@@ -293,31 +361,7 @@ pub fn gather(path: &Path) -> Result<Info, InputError> {
     let f = match VesicaFile::open(path) {
         Ok(f) => f,
         Err(e) if writer.is_none() => return Err(e),
-        Err(_) => {
-            // Locked by HDF5 while it is written: what the checkpoint says.
-            let cp = checkpoint_info(crate::io::checkpoint::path_for(path, None));
-            let next = next_step(path, "running", &writer, cp.as_ref());
-            return Ok(Info {
-                file: path.to_path_buf(),
-                status: "running".into(),
-                writer,
-                program_version: None,
-                scene: None,
-                progress: Progress {
-                    sweeps_done: None,
-                    sweeps_total: None,
-                    samples: None,
-                    frames: None,
-                    checkpoint: cp,
-                },
-                slots: Vec::new(),
-                best: None,
-                exchange_acceptance: None,
-                wall_seconds: None,
-                provenance: None,
-                next,
-            });
-        }
+        Err(_) => return Ok(while_written(path, writer)),
     };
     let (scene, cp_path) = scene_info(&f)?;
     let complete = f.status == "complete";
@@ -385,191 +429,3 @@ pub fn info(path: &Path, json: bool) -> Result<ExitCode, RunError> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Per-vertex energies as `run` prints them (8 decimals).
-fn e(x: f64) -> String {
-    format!("{x:.8}")
-}
-
-impl std::fmt::Display for Info {
-    fn fmt(&self, out: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let mut s = String::new();
-        let status = match (&self.writer, self.status.as_str()) {
-            (Some(_), _) => "running".to_string(),
-            (None, "running") => {
-                "running, but no process writes it (killed or crashed)".to_string()
-            }
-            (None, other) => other.to_string(),
-        };
-        writeln!(s, "{}: {status}", self.file.display())?;
-        if let Some(w) = &self.writer {
-            let h = crate::io::lock::Holder {
-                pid: w.pid,
-                host: w.host.clone(),
-                since: w.since.clone(),
-            };
-            writeln!(s, "  writer     {h}")?;
-        }
-        if let Some(sc) = &self.scene {
-            let mut line = format!(
-                "({},{}) icosadeltahedron, N = {}; gamma = {:.6}; bend {}",
-                sc.mesh[0], sc.mesh[1], sc.n_vertices, sc.gamma, sc.bend
-            );
-            if let Some(t) = sc.theta_c_deg {
-                write!(line, " (theta_c = {t} deg)")?;
-            }
-            if sc.terms.iter().any(|t| t == "line_tension") {
-                write!(line, "; line tension {}", sc.line_tension)?;
-            }
-            if sc.terms.iter().any(|t| t == "pressure") {
-                write!(line, "; pressure {}", sc.pressure)?;
-            }
-            if let Some(seed) = sc.seed {
-                write!(line, "; seed {seed}")?;
-            }
-            writeln!(s, "  scene      {line}")?;
-            let types: Vec<String> = sc.types.iter().map(|(n, c)| format!("{n} x {c}")).collect();
-            writeln!(
-                s,
-                "  terms      {}; types {}",
-                sc.terms.join(", "),
-                types.join(", ")
-            )?;
-            let mut line = format!(
-                "{}, {} slot{}",
-                sc.sampler,
-                sc.slots,
-                if sc.slots == 1 { "" } else { "s" }
-            );
-            if let Some(w) = sc.sweeps {
-                write!(line, ", {w} sweeps")?;
-            }
-            if let Some(k) = &sc.parameter_ladder {
-                write!(line, ", parameter ladder over {k}")?;
-            }
-            if sc.hmc == Some(true) {
-                line.push_str(", HMC");
-            }
-            if sc.quench == Some(true) {
-                line.push_str(", final quench");
-            }
-            writeln!(s, "  sampler    {line}")?;
-        }
-        let p = &self.progress;
-        let mut line = match (p.sweeps_done, p.sweeps_total) {
-            (Some(d), Some(t)) if t > 0 => {
-                format!("{d}/{t} sweeps ({:.0}%)", 100.0 * d as f64 / t as f64)
-            }
-            (Some(d), _) => format!("{d} sweeps"),
-            (None, _) => "sweeps done unknown".to_string(),
-        };
-        if let (Some(a), Some(b)) = (p.samples, p.frames) {
-            write!(line, "; {a} samples, {b} frames stored")?;
-        }
-        if let Some(w) = self.wall_seconds {
-            write!(line, "; {w:.1} s of wall time")?;
-        }
-        writeln!(s, "  progress   {line}")?;
-        if let Some(c) = &p.checkpoint {
-            let mut line = c.path.display().to_string();
-            if let Some(d) = c.sweeps_done {
-                write!(line, " at sweep {d}")?;
-            }
-            if let Some(t) = &c.written {
-                write!(line, ", written {t}")?;
-            }
-            if let Some(e) = &c.error {
-                write!(line, " (cannot be resumed from: {e})")?;
-            }
-            writeln!(s, "  checkpoint {line}")?;
-        }
-        for k in &self.slots {
-            let mut line = match k.temperature {
-                Some(t) => format!("T = {t:.3e}  E/N = {}", e(k.energy_per_vertex)),
-                None => format!("E/N = {}", e(k.energy_per_vertex)),
-            };
-            let parts: Vec<String> = k
-                .terms_per_vertex
-                .iter()
-                .map(|(t, v)| format!("{t} {v:.6}"))
-                .collect();
-            write!(line, " ({})", parts.join(", "))?;
-            if k.from != "final" {
-                write!(line, ", {}", k.from)?;
-            }
-            if let Some(b) = k.before_quench_per_vertex {
-                write!(line, "; quenched from {}", e(b))?;
-                if k.quench_converged == Some(false) {
-                    line.push_str(" (not converged)");
-                }
-            }
-            if let Some(c) = &k.shape_class {
-                write!(line, "; {c}")?;
-                if let Some(a) = k.asphericity {
-                    write!(line, " (asphericity {a:.2e})")?;
-                }
-            }
-            writeln!(s, "  slot {:<5} {line}", k.slot)?;
-        }
-        if let Some(b) = &self.best {
-            let mut line = format!("lowest E/N = {}", e(b.lowest_per_vertex));
-            if let (Some(step), Some(slot)) = (b.seen_at_sweep, b.slot) {
-                write!(
-                    line,
-                    " (best configuration seen at sweep {step} in slot {slot})"
-                )?;
-            }
-            writeln!(s, "  best       {line}")?;
-        }
-        if let Some(acc) = &self.exchange_acceptance {
-            let list: Vec<String> = acc
-                .iter()
-                .map(|a| {
-                    if a.is_nan() {
-                        "-".into()
-                    } else {
-                        format!("{a:.2}")
-                    }
-                })
-                .collect();
-            writeln!(s, "  exchange   acceptance per pair {}", list.join(" "))?;
-        }
-        if let Some(pv) = &self.provenance {
-            let mut line = pv
-                .command_line
-                .clone()
-                .unwrap_or_else(|| "(command not recorded)".into());
-            if let Some(h) = &pv.host {
-                write!(line, "  on {h}")?;
-            }
-            writeln!(s, "  made by    {line}")?;
-            let mut line = pv.start_time.clone().unwrap_or_else(|| "?".into());
-            match &pv.end_time {
-                Some(t) => write!(line, " -> {t}")?,
-                None => line.push_str(" -> (not ended)"),
-            }
-            if let Some(first) = pv.sessions.first() {
-                write!(line, "; {} threads", first.threads)?;
-            }
-            if let Some(r) = &pv.source_revision {
-                write!(line, "; source {r}")?;
-            }
-            if let Some(v) = &self.program_version {
-                write!(line, " (vesica {v})")?;
-            }
-            writeln!(s, "  when       {line}")?;
-            for (i, ses) in pv.sessions.iter().enumerate().skip(1) {
-                writeln!(
-                    s,
-                    "  resume {i:<3} {} -> {} on {}, {} threads: {}",
-                    ses.start_time,
-                    ses.end_time.as_deref().unwrap_or("(not ended)"),
-                    ses.host,
-                    ses.threads,
-                    ses.outcome.as_deref().unwrap_or("killed or still running")
-                )?;
-            }
-        }
-        writeln!(s, "  next       {}", self.next)?;
-        out.write_str(&s)
-    }
-}
