@@ -428,4 +428,3 @@ pub fn info(path: &Path, json: bool) -> Result<ExitCode, RunError> {
     }
     Ok(ExitCode::SUCCESS)
 }
-
