@@ -229,12 +229,13 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
     let o = task(dir.path(), &sweep, &straight, 1).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
     // A resume adds the H5MD view (links onto the same datasets), a sweep point has
-    // none: compare the run's own datasets.
+    // none; the sweep analyses the points it completes (the summary job does the
+    // others): compare the run's own datasets.
     let own = |p: &Path| -> Vec<(String, Vec<u8>)> {
         datasets(p)
             .into_iter()
             .filter(|(name, _)| {
-                !["/h5md", "/particles", "/observables", "/connectivity"]
+                !["/h5md", "/particles", "/observables", "/connectivity", "/analysis"]
                     .iter()
                     .any(|v| name.starts_with(v))
             })
