@@ -32,7 +32,10 @@
 # task index: it runs or resumes whatever a task left incomplete and (re)writes the
 # summary.
 #
-# Points longer than the time limit (the vesica flags --max-hours and SIGUSR1):
+# Points longer than the time limit use vesica's long-run controls, `--max-hours H` on
+# run/resume (checkpoint and stop, exit code 3) and SIGUSR1 (checkpoint and go on),
+# added together with this script's use of them (`vesica resume --help` lists the flag;
+# an older vesica would be killed by the SIGUSR1 below):
 #   - `#SBATCH --signal=B:USR1@300`: five minutes before the limit SLURM sends SIGUSR1 to
 #     this script, which passes it on to vesica: vesica writes a checkpoint at its next
 #     block boundary and goes on (the result stays bitwise that of an uninterrupted

@@ -235,9 +235,15 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
         datasets(p)
             .into_iter()
             .filter(|(name, _)| {
-                !["/h5md", "/particles", "/observables", "/connectivity", "/analysis"]
-                    .iter()
-                    .any(|v| name.starts_with(v))
+                ![
+                    "/h5md",
+                    "/particles",
+                    "/observables",
+                    "/connectivity",
+                    "/analysis",
+                ]
+                .iter()
+                .any(|v| name.starts_with(v))
             })
             .collect()
     };
