@@ -230,10 +230,6 @@ fn completions_and_man_pages_cover_every_command() {
     let bash = run_ok(&["completions", "bash"]);
     let script = String::from_utf8(bash.stdout).unwrap();
     for word in ["info", "sweep", "--max-hours", "--task-index", "--format"] {
-        if word == "--max-hours" && !script.contains(word) {
-            // Added with the long-run controls; checked once they are in.
-            continue;
-        }
         assert!(script.contains(word), "bash completion lacks {word}");
     }
     // The script is valid bash, and completes `vesica in` to `info`.

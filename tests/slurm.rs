@@ -158,19 +158,12 @@ fn finish(child: Child) -> Output {
     child.wait_with_output().unwrap()
 }
 
-fn has_long_run_controls() -> bool {
-    let o = vesica().args(["resume", "--help"]).output().unwrap();
-    String::from_utf8_lossy(&o.stdout).contains("--max-hours")
-}
-
 #[test]
 fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
-    if !has_long_run_controls() {
-        eprintln!("skipped: this vesica has no --max-hours / SIGUSR1 controls yet");
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
-    let sweep = sweep_file(dir.path(), 30_000, "2000.0");
+    // Long enough (1.3e7 moves, over a second at 1e7 moves/s) for the signals below to
+    // arrive while it runs; the first ones are sent as soon as it holds its lock.
+    let sweep = sweep_file(dir.path(), 100_000, "2000.0");
     let out = dir.path().join("out");
     let point = out.join("point_001.h5");
 
@@ -182,7 +175,6 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
         .unwrap();
     wait_for(&checkpoint_of(&point));
     let pid = writer_pid(&point);
-    std::thread::sleep(Duration::from_millis(200));
     kill(child.id(), "USR1");
     let t = Instant::now();
     while !log(dir.path()).contains("scontrol requeue 77_1") {
@@ -201,9 +193,10 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
     drop(f);
 
     // Second: the point has a checkpoint, so the task resumes it with --max-hours
-    // (0.0003 h, about a second), which stops it with exit 3: requeued again.
+    // (1e-6 h, 3.6 ms: far less than the rest of the run), which stops it with exit 3:
+    // requeued again.
     let o = task(dir.path(), &sweep, &out, 1)
-        .env("MAX_HOURS", "0.0003")
+        .env("MAX_HOURS", "1e-6")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
@@ -212,7 +205,7 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
     assert_eq!(log(dir.path()).matches("scontrol requeue 77_1").count(), 2);
     // At the restart limit, no more requeues.
     let o = task(dir.path(), &sweep, &out, 1)
-        .env("MAX_HOURS", "0.0003")
+        .env("MAX_HOURS", "1e-6")
         .env("SLURM_RESTART_COUNT", "20")
         .output()
         .unwrap();
