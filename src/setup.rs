@@ -311,7 +311,8 @@ pub fn make_chains<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
                 }
             };
             let chain =
-                VesicleChain::new(model.clone(), shell, types.len(), rng, scene.sampler.step);
+                VesicleChain::new(model.clone(), shell, types.len(), rng, scene.sampler.step)
+                    .with_order(scene.sampler.order);
             match hmc {
                 Some(p) => chain.with_hmc(p),
                 None => chain,

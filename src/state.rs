@@ -65,6 +65,13 @@ impl Shell {
         )
     }
 
+    /// Bytes the shell holds on the heap (positions, types, cached normals).
+    pub fn heap_bytes(&self) -> usize {
+        self.x.capacity() * std::mem::size_of::<Vec3>()
+            + self.types.capacity()
+            + self.normals.capacity() * std::mem::size_of::<Vec3>()
+    }
+
     /// Largest deviation of a cached normal from a fresh computation (0 when in sync).
     pub fn normal_cache_error(&self, mesh: &Mesh) -> f64 {
         self.normals

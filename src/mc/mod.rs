@@ -5,10 +5,11 @@
 //! independent of the thread that runs them.
 
 pub mod hmc;
+pub mod order;
 
 use std::sync::Arc;
 
-use rand::Rng;
+use rand::{Rng, RngCore};
 use rand_chacha::ChaCha8Rng;
 
 use crate::mesh::Vec3;
@@ -17,6 +18,52 @@ use crate::sampler::Chain;
 use crate::state::Shell;
 
 pub use hmc::{HmcParams, HmcState, StepAdaptation, Trajectory};
+pub use order::{SweepOrder, BLOCK};
+
+/// Smallest mesh on which the random order prefetches the next move's vertex: below it
+/// the data of the whole shell stays in the core's L2 and the lookahead only costs time.
+pub const LOOKAHEAD_MIN_VERTICES: usize = 50_000;
+
+/// Most stream words a swap's pick draws (see `TypeSwapper::words`).
+const MAX_SWAP_WORDS: usize = 4;
+
+/// Up to K vertex indices, on the stack.
+#[derive(Debug, Clone, Copy)]
+struct Candidates<const K: usize> {
+    v: [usize; K],
+    len: usize,
+}
+
+impl<const K: usize> Default for Candidates<K> {
+    fn default() -> Self {
+        Candidates { v: [0; K], len: 0 }
+    }
+}
+
+impl<const K: usize> Candidates<K> {
+    #[inline(always)]
+    fn push(&mut self, v: usize) {
+        self.v[self.len] = v;
+        self.len += 1;
+    }
+    #[inline(always)]
+    fn as_slice(&self) -> &[usize] {
+        &self.v[..self.len]
+    }
+}
+
+/// A hint to the memory system (no effect on any value).
+#[inline(always)]
+pub(crate) fn prefetch<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing architecturally; the address is a valid reference.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((p as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
 
 /// Metropolis acceptance of an energy change at temperature t. A NaN change is never
 /// accepted; at t = 0 only dE <= 0 is.
@@ -107,6 +154,25 @@ impl TypeSwapper {
         }
     }
 
+    pub fn heap_bytes(&self) -> usize {
+        let lists: usize = self.members.iter().map(|m| 4 * m.capacity()).sum();
+        lists
+            + self.members.capacity() * std::mem::size_of::<Vec<u32>>()
+            + 4 * self.slot.capacity()
+            + self.pairs.capacity() * std::mem::size_of::<(u8, u8, u64)>()
+    }
+
+    /// Stream words one `pick` draws: a member of each type (one word each for lists
+    /// shorter than 2^32), after a weighted pair choice (two words) when there are
+    /// several pairs; 0 when there is nothing to swap.
+    fn words(&self) -> usize {
+        match self.pairs.len() {
+            0 => 0,
+            1 => 2,
+            _ => 4,
+        }
+    }
+
     pub fn has_pairs(&self) -> bool {
         !self.pairs.is_empty()
     }
@@ -154,6 +220,18 @@ pub struct VesicleChain<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
     pub sweeps: u64,
     /// Hybrid Monte Carlo, when enabled: its state and its buffers (allocated once).
     hmc: Option<Box<hmc::Hmc>>,
+    /// Which vertices a sweep displaces, in which order (`SweepOrder::Random` by default:
+    /// the order every run used before the choice existed).
+    order: SweepOrder,
+    /// Scratch of the blocked order (block permutation, visits inside a block), sized
+    /// once when the order is set, so a sweep allocates nothing.
+    visits: order::Visits,
+    /// Prefetch the next move's vertex (random order on meshes too large for L2;
+    /// changes timings only, never results).
+    lookahead: bool,
+    /// Stream words a swap attempt draws before its Metropolis uniform (0 when a chain
+    /// has no unlike pairs): the lookahead's offset of the next vertex.
+    swap_words: usize,
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
@@ -177,7 +255,58 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             scratch: Displacement::default(),
             sweeps: 0,
             hmc: None,
+            order: SweepOrder::Random,
+            visits: order::Visits::default(),
+            lookahead: false,
+            swap_words: 0,
         }
+        .with_lookahead_for_size()
+    }
+
+    /// The same chain with another sweep order (for a fresh chain; a chain rebuilt by
+    /// `from_state` carries its order).
+    pub fn with_order(mut self, order: SweepOrder) -> Self {
+        self.set_order(order);
+        self
+    }
+
+    fn with_lookahead_for_size(mut self) -> Self {
+        self.lookahead = self.shell.x.len() >= LOOKAHEAD_MIN_VERTICES;
+        self.swap_words = if M::TYPED { self.swapper.words() } else { 0 };
+        self
+    }
+
+    /// Turns the random order's prefetch of the next vertex on or off (it is on from
+    /// `LOOKAHEAD_MIN_VERTICES` vertices). Timings only: the trajectory is the same.
+    pub fn set_lookahead(&mut self, on: bool) {
+        self.lookahead = on;
+    }
+
+    fn set_order(&mut self, order: SweepOrder) {
+        self.order = order;
+        self.visits = order::Visits::new(order, self.shell.x.len());
+    }
+
+    pub fn order(&self) -> SweepOrder {
+        self.order
+    }
+
+    /// Bytes this chain holds on the heap besides the shared model: its shell, the swap
+    /// lists, the order's scratch and the HMC buffers.
+    pub fn heap_bytes(&self) -> usize {
+        let hmc = self.hmc.as_deref().map_or(0, |h| {
+            let b = &h.buf;
+            std::mem::size_of::<hmc::Hmc>()
+                + std::mem::size_of::<Vec3>()
+                    * [&b.x0, &b.normals0, &b.p, &b.grad, &b.scratch]
+                        .iter()
+                        .map(|v| v.capacity())
+                        .sum::<usize>()
+        });
+        self.shell.heap_bytes()
+            + self.swapper.heap_bytes()
+            + 4 * (self.visits.blocks.capacity() + self.visits.inner.capacity())
+            + hmc
     }
 
     /// Enables HMC trajectories (`params` must pass `HmcParams::check`). For a fresh
@@ -288,17 +417,39 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
         }
     }
 
-    /// One displacement attempt at temperature t.
+    /// One displacement attempt of a random vertex at temperature t.
     #[inline(always)]
     pub fn displacement_move(&mut self, t: f64) {
         let n = self.shell.x.len();
         let v = self.rng.random_range(0..n as u32) as usize;
+        let d = self.draw_box();
+        if self.lookahead {
+            self.prefetch_next(n);
+        }
+        self.attempt(v, d, t);
+    }
+
+    /// One displacement attempt of vertex v at temperature t (the box, the proposal and
+    /// Metropolis; the choice of v is the sweep order's).
+    #[inline(always)]
+    pub fn displace(&mut self, v: usize, t: f64) {
+        let d = self.draw_box();
+        self.attempt(v, d, t);
+    }
+
+    /// A displacement uniform in the box [-zeta, zeta]^3 (x, y, z drawn in that order).
+    #[inline(always)]
+    fn draw_box(&mut self) -> Vec3 {
         let z = self.step;
-        let d = Vec3::new(
+        Vec3::new(
             z * (2.0 * self.rng.random::<f64>() - 1.0),
             z * (2.0 * self.rng.random::<f64>() - 1.0),
             z * (2.0 * self.rng.random::<f64>() - 1.0),
-        );
+        )
+    }
+
+    #[inline(always)]
+    fn attempt(&mut self, v: usize, d: Vec3, t: f64) {
         let de = self
             .model
             .propose(&self.shell, v, self.shell.x[v] + d, &mut self.scratch);
@@ -307,6 +458,82 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             self.model.apply(&mut self.shell, &self.scratch);
             self.energy += de;
             self.stats.displacement.accepted += 1;
+        }
+    }
+
+    /// Random order on a large mesh: asks the memory system for the data of the next two
+    /// moves while this one computes, so that their cache misses overlap this move's
+    /// arithmetic instead of stalling it one after another.
+    ///
+    /// The vertices of the next moves are read from a copy of the stream: after this
+    /// move's box, the stream holds this move's Metropolis uniform (2 words, drawn only
+    /// when dE > 0), the swap's draws (`swap_words`) and its uniform, then the next
+    /// vertex (1 word), its box (6 words), and so on. Every combination of uniforms
+    /// drawn or not gives a candidate; a vertex draw is (word * n) >> 32, as
+    /// `random_range` computes it (barring its rare second word). Only the copy is
+    /// advanced: the chain's own draws, and so its trajectory, are exactly those without
+    /// the lookahead; a wrong guess costs a wasted prefetch, nothing else.
+    ///
+    /// For the next move (one move of lead) the star was asked for during the previous
+    /// move, so it is read here to ask for the ring's positions and the star's and rim's
+    /// normals; for the move after, only the star and the position are asked for.
+    #[inline(always)]
+    fn prefetch_next(&self, n: usize) {
+        let (next, after) = self.lookahead_candidates(n);
+        let mesh = &*self.model.mesh;
+        let (x, normals) = (&self.shell.x, &self.shell.normals);
+        for &v in next.as_slice() {
+            for i in mesh.star(v) {
+                prefetch(&x[mesh.star_ring[i] as usize]);
+                prefetch(&normals[mesh.star_triangle[i] as usize]);
+                prefetch(&normals[mesh.star_outer_triangle[i] as usize]);
+            }
+        }
+        for &v in after.as_slice() {
+            mesh.prefetch_star(v);
+            prefetch(&x[v]);
+        }
+    }
+
+    /// The candidates for the vertex of the next move and of the move after it, read
+    /// from a copy of the stream as it stands after this move's box (see
+    /// `prefetch_next`).
+    #[inline(always)]
+    fn lookahead_candidates(&self, n: usize) -> (Candidates<3>, Candidates<5>) {
+        let s = self.swap_words;
+        let mut peek = self.rng.clone();
+        let mut w = [0u32; 2 * MAX_SWAP_WORDS + 16];
+        for x in &mut w[..2 * s + 16] {
+            *x = peek.next_u32();
+        }
+        let vertex = |o: usize| ((w[o] as u64 * n as u64) >> 32) as usize;
+        // Uniforms that may or may not be drawn per move: Metropolis of the
+        // displacement, and of the swap when there is one.
+        let uniforms = if s > 0 { 2 } else { 1 };
+        let mut next = Candidates::default();
+        for k in 0..=uniforms {
+            next.push(vertex(s + 2 * k));
+        }
+        let mut after = Candidates::default();
+        for k in 0..=2 * uniforms {
+            after.push(vertex(2 * s + 7 + 2 * k));
+        }
+        (next, after)
+    }
+    /// The blocked order's sweep (see `order`): blocks in a random order, the vertices of
+    /// each block in a random order, a swap attempt after each displacement as always.
+    #[inline(never)]
+    fn blocked_sweep(&mut self, t: f64) {
+        let n = self.shell.x.len();
+        self.visits.shuffle_blocks(&mut self.rng);
+        for k in 0..self.visits.blocks.len() {
+            let b = self.visits.blocks[k] as usize;
+            self.visits.shuffle_block(b, n, &mut self.rng);
+            for i in 0..self.visits.inner.len() {
+                let v = self.visits.inner[i] as usize;
+                self.displace(v, t);
+                self.swap_move(t);
+            }
         }
     }
 
@@ -358,6 +585,12 @@ pub struct ChainState {
     /// HMC state when enabled (absent from older checkpoints: disabled).
     #[serde(default)]
     pub hmc: Option<HmcState>,
+    /// The sweep order (absent from checkpoints of random-order chains, which is every
+    /// checkpoint written before the choice existed). Sweeps are whole between
+    /// checkpoints and every later choice is drawn from `rng`, so this is all the order
+    /// needs to continue bit for bit.
+    #[serde(default, skip_serializing_if = "SweepOrder::is_random")]
+    pub order: SweepOrder,
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
@@ -372,6 +605,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             swapper: self.swapper.clone(),
             sweeps: self.sweeps,
             hmc: self.hmc().cloned(),
+            order: self.order,
         }
     }
 
@@ -390,8 +624,14 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             scratch: Displacement::default(),
             sweeps: st.sweeps,
             hmc: None,
-        };
+            order: SweepOrder::Random,
+            visits: order::Visits::default(),
+            lookahead: false,
+            swap_words: 0,
+        }
+        .with_lookahead_for_size();
         chain.set_hmc(st.hmc);
+        chain.set_order(st.order);
         chain
     }
 }
@@ -402,9 +642,20 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Chain for VesicleChain<M, 
     }
 
     fn sweep(&mut self, t: f64) {
-        for _ in 0..self.shell.x.len() {
-            self.displacement_move(t);
-            self.swap_move(t);
+        match self.order {
+            SweepOrder::Random => {
+                for _ in 0..self.shell.x.len() {
+                    self.displacement_move(t);
+                    self.swap_move(t);
+                }
+            }
+            SweepOrder::Sequential => {
+                for v in 0..self.shell.x.len() {
+                    self.displace(v, t);
+                    self.swap_move(t);
+                }
+            }
+            SweepOrder::Blocked => self.blocked_sweep(t),
         }
         self.sweeps += 1;
         // One branch per sweep when HMC is off.
@@ -419,6 +670,84 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Chain for VesicleChain<M, 
             if freeze {
                 self.freeze_hmc();
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Mesh;
+    use crate::model::{Absent, Bend, LineTension, SeungNelson, Typed, Uniform};
+    use crate::setup::stream;
+
+    /// Runs `moves` random-order moves and counts how often the vertex actually drawn
+    /// next, and the one after, was among the lookahead's candidates.
+    fn hit_rates<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
+        chain: &mut VesicleChain<M, B, L, P>,
+        moves: usize,
+        t: f64,
+    ) -> (f64, f64) {
+        let n = chain.shell.x.len();
+        let (mut hits_next, mut hits_after) = (0, 0);
+        // The candidates for the move after next, made one and two moves ago.
+        let mut pending: [Option<Candidates<5>>; 2] = [None, None];
+        for _ in 0..moves {
+            let v = chain.rng.random_range(0..n as u32) as usize;
+            if let Some(after) = pending[1] {
+                hits_after += usize::from(after.as_slice().contains(&v));
+            }
+            let d = chain.draw_box();
+            let (next, after) = chain.lookahead_candidates(n);
+            pending = [Some(after), pending[0]];
+            chain.attempt(v, d, t);
+            chain.swap_move(t);
+            let actual = chain.rng.clone().random_range(0..n as u32) as usize;
+            hits_next += usize::from(next.as_slice().contains(&actual));
+        }
+        (
+            hits_next as f64 / moves as f64,
+            hits_after as f64 / (moves - 2) as f64,
+        )
+    }
+
+    #[test]
+    fn the_lookahead_predicts_the_next_vertices() {
+        let mesh = Arc::new(Mesh::icosadeltahedron(6, 0));
+        let n = mesh.n_vertices();
+        let one = Arc::new(Model::new(
+            mesh.clone(),
+            Uniform::new(2.0, 0.3),
+            Bend(SeungNelson),
+            Absent,
+            Absent,
+        ));
+        let shell = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
+        let mut c = VesicleChain::new(one, shell, 1, stream(3, 1), 0.05);
+        let (next, after) = hit_rates(&mut c, 20_000, 1e-3);
+        assert!(next > 0.999 && after > 0.999, "one type: {next} {after}");
+        for n_types in [2usize, 3] {
+            let params: Vec<(f64, f64)> =
+                (0..n_types).map(|k| (2.0, 0.3 / (k + 1) as f64)).collect();
+            let model = Arc::new(Model::new(
+                mesh.clone(),
+                Typed::new(&params),
+                Bend(SeungNelson),
+                LineTension { gamma: 1e-3 },
+                Absent,
+            ));
+            let types: Vec<u8> = (0..n)
+                .map(|v| (v % (3 * n_types)).min(n_types - 1) as u8)
+                .collect();
+            let shell = Shell::new(&mesh, mesh.positions.clone(), types);
+            let mut c = VesicleChain::new(model, shell, n_types, stream(4, 1), 0.05);
+            assert_eq!(c.swap_words, if n_types == 2 { 2 } else { 4 });
+            let (next, after) = hit_rates(&mut c, 20_000, 1e-3);
+            assert!(
+                next > 0.999 && after > 0.999,
+                "{n_types} types: {next} {after}"
+            );
+            assert!(c.stats.swap.accepted > 0);
         }
     }
 }

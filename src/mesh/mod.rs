@@ -46,6 +46,9 @@ pub struct Mesh {
     pub defects: Vec<u32>,
     /// Mean vertex distance from the centroid of the starting sphere.
     pub radius: f64,
+    /// Whether vertices 0..12 have five spokes and all others six (the builder's
+    /// layout), so star v starts at 5v or 6v - 12 without reading `star_offsets`.
+    corners_first: bool,
 }
 
 /// Errors in a hand-made triangulation (the builder itself never produces them).
@@ -182,6 +185,9 @@ impl Mesh {
             }
             star_offsets.push(star_ring.len() as u32);
         }
+        let corners_first = n >= 12
+            && (0..=n)
+                .all(|v| star_offsets[v] as usize == if v <= 12 { 5 * v } else { 6 * v - 12 });
         Ok(Mesh {
             p,
             q,
@@ -196,6 +202,7 @@ impl Mesh {
             star_outer_triangle,
             star_spoke_edge,
             star_rotation,
+            corners_first,
             defects,
             radius: mean_radius(positions),
         })
@@ -209,6 +216,31 @@ impl Mesh {
         (self.star_offsets[v + 1] - self.star_offsets[v]) as usize
     }
 
+    /// Hints the memory system to fetch vertex v's star (ring, triangles, rotations):
+    /// what a displacement of v reads first. Values are unaffected.
+    #[inline(always)]
+    pub fn prefetch_star(&self, v: usize) {
+        // The start without a dependent load where the layout allows it: icosadeltahedra
+        // list their twelve five-fold corners first, every other vertex has six spokes.
+        let start = if self.corners_first {
+            if v < 12 {
+                5 * v
+            } else {
+                6 * v - 12
+            }
+        } else {
+            self.star_offsets[v] as usize
+        };
+        let end = (start + 6).min(self.star_ring.len() - 1);
+        crate::mc::prefetch(&self.star_offsets[v]);
+        for i in [start, end] {
+            crate::mc::prefetch(&self.star_ring[i]);
+            crate::mc::prefetch(&self.star_triangle[i]);
+            crate::mc::prefetch(&self.star_outer_triangle[i]);
+            crate::mc::prefetch(&self.star_rotation[i]);
+        }
+    }
+
     /// Index range of vertex v's star in the flat star arrays.
     #[inline]
     pub fn star(&self, v: usize) -> std::ops::Range<usize> {
@@ -217,6 +249,26 @@ impl Mesh {
 
     pub fn ring(&self, v: usize) -> &[u32] {
         &self.star_ring[self.star(v)]
+    }
+
+    /// Bytes the mesh holds on the heap (capacities, not lengths): what a run pays per
+    /// mesh, shared by all its chains.
+    pub fn heap_bytes(&self) -> usize {
+        fn b<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        b(&self.positions)
+            + b(&self.triangles)
+            + b(&self.edges)
+            + b(&self.edge_triangles)
+            + b(&self.edge_wings)
+            + b(&self.star_offsets)
+            + b(&self.star_ring)
+            + b(&self.star_triangle)
+            + b(&self.star_outer_triangle)
+            + b(&self.star_spoke_edge)
+            + b(&self.star_rotation)
+            + b(&self.defects)
     }
 }
 

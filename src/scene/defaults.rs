@@ -2,6 +2,7 @@
 //! what the value means (so changing one default never changes another key's).
 
 use super::schema::{BendKind, Ladder, Resampling, SamplerKind, ScheduleSpec};
+use crate::mc::SweepOrder;
 use crate::sampler::schedule::ScheduleKind;
 
 pub(super) fn default_seed() -> u64 {
@@ -17,6 +18,10 @@ pub(super) fn default_theta_c_deg() -> f64 {
 
 pub(super) fn default_sampler_kind() -> SamplerKind {
     SamplerKind::Anneal
+}
+/// Random vertex choice: the order of every run made before `sampler.order` existed.
+pub(super) fn default_sweep_order() -> SweepOrder {
+    SweepOrder::Random
 }
 pub(super) fn default_sweeps() -> u64 {
     20000

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::defaults::*;
 use super::forms::{opt_table, opt_tables, table};
+pub use crate::mc::SweepOrder;
 use crate::sampler::schedule::ScheduleKind;
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -261,6 +262,11 @@ pub struct SamplerSpec {
     /// Sweeps of burn-in, during which an adaptive ladder and the HMC step move (then
     /// freeze).
     pub burnin: u64,
+    /// Which vertex each displacement attempt of a sweep moves (`mc::SweepOrder`).
+    /// Written into the resolved scene only when not the default, so that scenes without
+    /// it resolve to the same text as before the key existed.
+    #[serde(skip_serializing_if = "SweepOrder::is_random")]
+    pub order: SweepOrder,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub schedule: Option<ScheduleSpec>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -346,6 +352,8 @@ struct SamplerInput {
     ladder: Ladder,
     #[serde(default)]
     burnin: u64,
+    #[serde(default = "default_sweep_order")]
+    order: SweepOrder,
     #[serde(default, deserialize_with = "opt_table")]
     schedule: Option<ScheduleSpec>,
     #[serde(default, deserialize_with = "opt_table")]
@@ -383,6 +391,7 @@ impl From<SamplerInput> for SamplerSpec {
             exchange_every: i.exchange_every,
             ladder: i.ladder,
             burnin: i.burnin,
+            order: i.order,
             schedule: i.schedule,
             population,
             hmc: i.hmc,

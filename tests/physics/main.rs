@@ -7,6 +7,7 @@ mod extremes;
 mod hmc;
 mod mesh;
 mod model;
+mod orders;
 mod population_exact;
 mod quench;
 mod schedule;
