@@ -247,7 +247,7 @@ fn unlike_edges(mesh: &Mesh, types: &[u8]) -> usize {
 /// Gamma / T = `beta_gamma`, by enumerating every pair.
 fn exact_unlike(mesh: &Mesh, beta_gamma: f64) -> Vec<f64> {
     let n = mesh.n_vertices();
-    let mut w = vec![0.0; 16];
+    let mut w = [0.0; 16];
     for i in 0..n {
         for j in i + 1..n {
             let mut t = vec![0u8; n];
