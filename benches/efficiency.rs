@@ -1,14 +1,18 @@
-//! The table of docs/performance.md: for each mesh, model family and sweep order, the
-//! attempted moves per CPU second, the integrated autocorrelation time of the energy
+//! The mixing table of docs/performance.md: for each mesh, model family and sweep order,
+//! the attempted moves per CPU second, the integrated autocorrelation time of the energy
 //! and the independent energy samples per CPU second (what a faster sweep must win),
 //! with the bytes per vertex of the data a run holds.
 //!
-//! cargo bench --bench efficiency [-- SWEEPS [FAMILY [ORDER [P,Q ...]]]]
+//! cargo bench --bench efficiency -- [SWEEPS [BURN [FAMILY [ORDER [P,Q ...]]]]]
 //!
-//! SWEEPS (default 2000) is the length of the measured stretch on the smallest mesh;
-//! larger meshes use fewer (at least 200) so each point costs about the same CPU time.
-//! CPU time is the thread's own (CLOCK_THREAD_CPUTIME_ID), so a loaded machine slows
-//! the run but changes the figures less than it would change wall-clock rates.
+//! Per mesh and family: the step is tuned (random order, 200 sweeps) to acceptance 0.4,
+//! the shell thermalised for BURN sweeps (default 4000), and every order then starts
+//! from that configuration and is measured for SWEEPS sweeps (default 20000). FAMILY
+//! and ORDER may be `all`. CPU time is the thread's own (CLOCK_THREAD_CPUTIME_ID), so a
+//! loaded machine slows the run but changes the figures less than it would change
+//! wall-clock rates. The `drift` column compares the mean energy of the two halves of
+//! the series, in standard errors: far above 3, the series is not stationary and its
+//! tau_int is a lower bound.
 
 #[path = "support/mod.rs"]
 mod support;
@@ -22,15 +26,14 @@ use support::{chain, thread_cpu_seconds, tune_step, Family, SIZES, T};
 
 /// Integrated autocorrelation time (in samples) with Sokal's automatic window
 /// (smallest W with W >= c tau(W), c = 6), and its standard error
-/// tau sqrt(2 (2W + 1) / n).
-pub fn tau_int(e: &[f64]) -> (f64, f64, usize) {
+/// tau sqrt(2 (2W + 1) / n). None when no window up to n / 10 qualifies.
+pub fn tau_int(e: &[f64]) -> Option<(f64, f64)> {
     let n = e.len();
     let mean = e.iter().sum::<f64>() / n as f64;
     let d: Vec<f64> = e.iter().map(|x| x - mean).collect();
     let c0 = d.iter().map(|x| x * x).sum::<f64>() / n as f64;
     let mut tau = 0.5;
-    let mut w = 0;
-    for t in 1..n / 2 {
+    for t in 1..n / 10 {
         let ct = d[..n - t]
             .iter()
             .zip(&d[t..])
@@ -38,12 +41,28 @@ pub fn tau_int(e: &[f64]) -> (f64, f64, usize) {
             .sum::<f64>()
             / n as f64;
         tau += ct / c0;
-        w = t;
         if t as f64 >= 6.0 * tau {
-            break;
+            return Some((tau, tau * (2.0 * (2 * t + 1) as f64 / n as f64).sqrt()));
         }
     }
-    (tau, tau * (2.0 * (2 * w + 1) as f64 / n as f64).sqrt(), w)
+    None
+}
+
+/// Difference of the two halves' means in units of its standard error (with tau).
+fn drift(e: &[f64], tau: f64) -> f64 {
+    let h = e.len() / 2;
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+    let (a, b) = (mean(&e[..h]), mean(&e[h..]));
+    let m = mean(e);
+    let var = e.iter().map(|x| (x - m).powi(2)).sum::<f64>() / e.len() as f64;
+    (b - a) / (2.0 * var * 2.0 * tau / h as f64).sqrt()
+}
+
+fn pick<T: Copy>(arg: Option<&String>, all: &[T], name: impl Fn(T) -> &'static str) -> Vec<T> {
+    match arg.map(String::as_str) {
+        None | Some("all") => all.to_vec(),
+        Some(a) => vec![*all.iter().find(|&&x| name(x) == a).expect("unknown name")],
+    }
 }
 
 fn main() {
@@ -51,20 +70,12 @@ fn main() {
         .skip(1)
         .filter(|a| a != "--bench")
         .collect();
-    let sweeps: usize = args.first().map_or(2000, |s| s.parse().expect("SWEEPS"));
-    let families: Vec<Family> = match args.get(1).map(String::as_str) {
-        None | Some("all") => Family::ALL.to_vec(),
-        Some(f) => vec![*Family::ALL.iter().find(|x| x.name() == f).expect("FAMILY")],
-    };
-    let orders: Vec<SweepOrder> = match args.get(2).map(String::as_str) {
-        None | Some("all") => SweepOrder::ALL.to_vec(),
-        Some(o) => vec![*SweepOrder::ALL
-            .iter()
-            .find(|x| x.name() == o)
-            .expect("ORDER")],
-    };
-    let sizes: Vec<(u32, u32)> = if args.len() > 3 {
-        args[3..]
+    let sweeps: usize = args.first().map_or(20_000, |s| s.parse().expect("SWEEPS"));
+    let burn: usize = args.get(1).map_or(4000, |s| s.parse().expect("BURN"));
+    let families = pick(args.get(2), &Family::ALL, Family::name);
+    let orders = pick(args.get(3), &SweepOrder::ALL, SweepOrder::name);
+    let sizes: Vec<(u32, u32)> = if args.len() > 4 {
+        args[4..]
             .iter()
             .map(|s| {
                 let (p, q) = s.split_once(',').expect("P,Q");
@@ -76,45 +87,46 @@ fn main() {
     };
     println!(
         "| family | (p,q) | N | order | step | moves/s (CPU) | acceptance | tau_int(E) [sweeps] | \
-         independent samples / CPU s | mesh B/vertex | chain B/vertex |"
+         drift | independent samples / CPU s | mesh B/vertex | chain B/vertex |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for &(p, q) in &sizes {
         let mesh = Arc::new(Mesh::icosadeltahedron(p, q));
         let n = mesh.n_vertices();
-        // About the same number of moves per point: 2000 sweeps of N = 752 ~ 1.5e6 moves.
-        let measured = (sweeps * 752 / n).max(200);
-        let burn = (measured / 4).max(100);
         for &family in &families {
-            // The step is tuned once (random order), then every order runs with it.
             let mut pilot = chain(&mesh, family, SweepOrder::Random);
-            let step = tune_step(pilot.as_mut(), burn);
+            let step = tune_step(pilot.as_mut(), 200);
+            for _ in 0..burn {
+                pilot.sweep(T);
+            }
             for &order in &orders {
                 let mut c = chain(&mesh, family, order);
+                c.take_configuration(pilot.as_ref());
                 *c.step() = step;
-                for _ in 0..burn {
-                    c.sweep(T);
-                }
                 let (tried0, acc0) = c.counts();
-                let mut e = Vec::with_capacity(measured);
+                let mut e = Vec::with_capacity(sweeps);
                 let t0 = thread_cpu_seconds();
-                for _ in 0..measured {
+                for _ in 0..sweeps {
                     c.sweep(T);
                     e.push(c.energy());
                 }
                 let cpu = thread_cpu_seconds() - t0;
                 let (tried, acc) = c.counts();
                 let acceptance = (acc - acc0) as f64 / (tried - tried0) as f64;
-                let (tau, err, _) = tau_int(&e);
-                let per_sweep = cpu / measured as f64;
+                let per_sweep = cpu / sweeps as f64;
                 let (mesh_b, chain_b) = c.bytes();
+                let (tau, eff) = match tau_int(&e) {
+                    Some((tau, err)) => (
+                        format!("{tau:.2} +- {err:.2} | {:.1}", drift(&e, tau)),
+                        format!("{:.3e}", 1.0 / (2.0 * tau * per_sweep)),
+                    ),
+                    None => (format!("> {} | -", sweeps / 60), "-".into()),
+                };
                 println!(
-                    "| {} | ({p},{q}) | {n} | {} | {step:.4} | {:.3e} | {:.3} | {tau:.2} +- {err:.2} | {:.3e} | {} | {} |",
+                    "| {} | ({p},{q}) | {n} | {} | {step:.4} | {:.3e} | {acceptance:.3} | {tau} | {eff} | {} | {} |",
                     family.name(),
                     order.name(),
-                    (measured * n) as f64 / cpu,
-                    acceptance,
-                    1.0 / (2.0 * tau * per_sweep),
+                    (sweeps * n) as f64 / cpu,
                     mesh_b / n,
                     chain_b / n,
                 );

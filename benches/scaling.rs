@@ -53,6 +53,9 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
         g.throughput(Throughput::Elements(n as u64));
         g.sampling_mode(SamplingMode::Flat);
         g.sample_size(10);
+        // Short: the table has 72 entries and the machine may be shared.
+        g.warm_up_time(std::time::Duration::from_secs(1));
+        g.measurement_time(std::time::Duration::from_secs(3));
         // About 2e6 moves of step tuning, at least 20 sweeps.
         let tune = (2_000_000 / n).max(20);
         for family in Family::ALL {

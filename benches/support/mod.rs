@@ -27,9 +27,11 @@ pub const GAMMA: f64 = 170.0;
 pub enum Family {
     /// One type, stretching + Seung-Nelson bending.
     SeungNelson,
-    /// One type, critical-angle bending at theta_c = 14 degrees.
+    /// One type, critical-angle bending with theta_c 1.5 times the sphere's mean
+    /// dihedral angle (1/R): thermal fluctuations reach the kink on some edges.
     Critical,
-    /// 5% soft vertices (kappa / 20), line tension 1e-3: a displacement and a swap per move.
+    /// 5% soft vertices (kappa / 20) with a line tension of 0.2 T (weak enough for the
+    /// mixed state to be stationary): a displacement and a swap per move.
     TwoComponent,
 }
 
@@ -51,14 +53,16 @@ impl Family {
         match self {
             Family::SeungNelson => format!("{head}[material]\neps = 2.0\nfvk = {GAMMA}\n"),
             Family::Critical => format!(
-                "{head}[material]\neps = 2.0\nfvk = {GAMMA}\n[energy]\nbend = \"critical\"\ntheta_c_deg = 14.0\n"
+                "{head}[material]\neps = 2.0\nfvk = {GAMMA}\n[energy]\nbend = \"critical\"\ntheta_c_deg = {}\n",
+                1.5 * (1.0 / mesh.radius).to_degrees()
             ),
             Family::TwoComponent => {
                 let k = Continuum::kappa_for_gamma(2.0, GAMMA, mesh.radius);
                 format!(
-                    "{head}[material]\nline_tension = 1e-3\n\
+                    "{head}[material]\nline_tension = {}\n\
                      [[material.types]]\nname = \"hard\"\neps = 2.0\nkappa = {k:e}\nfraction = 0.95\n\
                      [[material.types]]\nname = \"soft\"\neps = 2.0\nkappa = {:e}\nfraction = 0.05\n",
+                    0.2 * T,
                     k / 20.0
                 )
             }
@@ -80,6 +84,10 @@ pub trait Probe: Send {
     fn boxed_clone(&self) -> Box<dyn Probe>;
     fn step(&mut self) -> &mut f64;
     fn set_lookahead(&mut self, on: bool);
+    /// Positions, types and energies of `other` (a chain of the same model), with their
+    /// caches and swap lists; this chain keeps its own stream, order and counters.
+    fn take_configuration(&mut self, other: &dyn Probe);
+    fn state_json(&self) -> String;
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Probe for VesicleChain<M, B, L, P> {
@@ -112,6 +120,19 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Probe for VesicleChain<M, 
     }
     fn set_lookahead(&mut self, on: bool) {
         VesicleChain::set_lookahead(self, on)
+    }
+    fn take_configuration(&mut self, other: &dyn Probe) {
+        let mut st: vesica::mc::ChainState =
+            serde_json::from_str(&other.state_json()).expect("a chain state");
+        let mine = self.state();
+        st.rng = mine.rng;
+        st.order = mine.order;
+        st.stats = mine.stats;
+        st.step = mine.step;
+        *self = VesicleChain::from_state(self.model.clone(), st);
+    }
+    fn state_json(&self) -> String {
+        serde_json::to_string(&self.state()).expect("serialisable")
     }
 }
 

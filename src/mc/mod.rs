@@ -20,37 +20,10 @@ use crate::state::Shell;
 pub use hmc::{HmcParams, HmcState, StepAdaptation, Trajectory};
 pub use order::{SweepOrder, BLOCK};
 
-/// Smallest mesh on which the random order prefetches the next move's vertex: below it
-/// the data of the whole shell stays in the core's L2 and the lookahead only costs time.
+/// Smallest mesh on which the random order prefetches the next moves' vertices (chains
+/// without type swaps only): below it the shell's data stays in or near the core's L2
+/// and the lookahead costs more than it saves (docs/performance.md has the figures).
 pub const LOOKAHEAD_MIN_VERTICES: usize = 50_000;
-
-/// Most stream words a swap's pick draws (see `TypeSwapper::words`).
-const MAX_SWAP_WORDS: usize = 4;
-
-/// Up to K vertex indices, on the stack.
-#[derive(Debug, Clone, Copy)]
-struct Candidates<const K: usize> {
-    v: [usize; K],
-    len: usize,
-}
-
-impl<const K: usize> Default for Candidates<K> {
-    fn default() -> Self {
-        Candidates { v: [0; K], len: 0 }
-    }
-}
-
-impl<const K: usize> Candidates<K> {
-    #[inline(always)]
-    fn push(&mut self, v: usize) {
-        self.v[self.len] = v;
-        self.len += 1;
-    }
-    #[inline(always)]
-    fn as_slice(&self) -> &[usize] {
-        &self.v[..self.len]
-    }
-}
 
 /// A hint to the memory system (no effect on any value).
 #[inline(always)]
@@ -162,17 +135,6 @@ impl TypeSwapper {
             + self.pairs.capacity() * std::mem::size_of::<(u8, u8, u64)>()
     }
 
-    /// Stream words one `pick` draws: a member of each type (one word each for lists
-    /// shorter than 2^32), after a weighted pair choice (two words) when there are
-    /// several pairs; 0 when there is nothing to swap.
-    fn words(&self) -> usize {
-        match self.pairs.len() {
-            0 => 0,
-            1 => 2,
-            _ => 4,
-        }
-    }
-
     pub fn has_pairs(&self) -> bool {
         !self.pairs.is_empty()
     }
@@ -229,9 +191,6 @@ pub struct VesicleChain<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
     /// Prefetch the next move's vertex (random order on meshes too large for L2;
     /// changes timings only, never results).
     lookahead: bool,
-    /// Stream words a swap attempt draws before its Metropolis uniform (0 when a chain
-    /// has no unlike pairs): the lookahead's offset of the next vertex.
-    swap_words: usize,
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
@@ -258,7 +217,6 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             order: SweepOrder::Random,
             visits: order::Visits::default(),
             lookahead: false,
-            swap_words: 0,
         }
         .with_lookahead_for_size()
     }
@@ -271,15 +229,21 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
     }
 
     fn with_lookahead_for_size(mut self) -> Self {
-        self.lookahead = self.shell.x.len() >= LOOKAHEAD_MIN_VERTICES;
-        self.swap_words = if M::TYPED { self.swapper.words() } else { 0 };
+        self.lookahead = self.shell.x.len() >= LOOKAHEAD_MIN_VERTICES && !self.swaps();
         self
     }
 
-    /// Turns the random order's prefetch of the next vertex on or off (it is on from
-    /// `LOOKAHEAD_MIN_VERTICES` vertices). Timings only: the trajectory is the same.
+    /// Whether each move attempts a type swap (several types, both present).
+    fn swaps(&self) -> bool {
+        M::TYPED && self.swapper.has_pairs()
+    }
+
+    /// Turns the random order's prefetch of the next moves' vertices on or off (it is on
+    /// from `LOOKAHEAD_MIN_VERTICES` vertices, for chains without type swaps: with them,
+    /// the swap's own random pair costs as much again and the lookahead measured slower).
+    /// Timings only: the trajectory is the same. Ignored for chains with swaps.
     pub fn set_lookahead(&mut self, on: bool) {
-        self.lookahead = on;
+        self.lookahead = on && !self.swaps();
     }
 
     fn set_order(&mut self, order: SweepOrder) {
@@ -461,18 +425,17 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
         }
     }
 
-    /// Random order on a large mesh: asks the memory system for the data of the next two
-    /// moves while this one computes, so that their cache misses overlap this move's
-    /// arithmetic instead of stalling it one after another.
+    /// Random order on a large mesh (no type swaps): asks the memory system for the
+    /// data of the next two moves while this one computes, so that their cache misses
+    /// overlap this move's arithmetic instead of stalling it one after another.
     ///
     /// The vertices of the next moves are read from a copy of the stream: after this
     /// move's box, the stream holds this move's Metropolis uniform (2 words, drawn only
-    /// when dE > 0), the swap's draws (`swap_words`) and its uniform, then the next
-    /// vertex (1 word), its box (6 words), and so on. Every combination of uniforms
-    /// drawn or not gives a candidate; a vertex draw is (word * n) >> 32, as
-    /// `random_range` computes it (barring its rare second word). Only the copy is
-    /// advanced: the chain's own draws, and so its trajectory, are exactly those without
-    /// the lookahead; a wrong guess costs a wasted prefetch, nothing else.
+    /// when dE > 0), then the next vertex (1 word), its box (6 words), its uniform, and
+    /// so on. Each combination of uniforms drawn or not gives a candidate; a vertex draw
+    /// is (word * n) >> 32, as `random_range` computes it (barring its rare second
+    /// word). Only the copy is advanced: the chain's own draws, and so its trajectory,
+    /// are exactly those without the lookahead; a wrong guess costs a wasted prefetch.
     ///
     /// For the next move (one move of lead) the star was asked for during the previous
     /// move, so it is read here to ask for the ring's positions and the star's and rim's
@@ -482,44 +445,33 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
         let (next, after) = self.lookahead_candidates(n);
         let mesh = &*self.model.mesh;
         let (x, normals) = (&self.shell.x, &self.shell.normals);
-        for &v in next.as_slice() {
+        for v in next {
             for i in mesh.star(v) {
                 prefetch(&x[mesh.star_ring[i] as usize]);
                 prefetch(&normals[mesh.star_triangle[i] as usize]);
                 prefetch(&normals[mesh.star_outer_triangle[i] as usize]);
             }
         }
-        for &v in after.as_slice() {
+        for v in after {
             mesh.prefetch_star(v);
             prefetch(&x[v]);
         }
     }
 
-    /// The candidates for the vertex of the next move and of the move after it, read
-    /// from a copy of the stream as it stands after this move's box (see
+    /// The candidates for the vertex of the next move (2) and of the move after it (3),
+    /// read from a copy of the stream as it stands after this move's box (see
     /// `prefetch_next`).
     #[inline(always)]
-    fn lookahead_candidates(&self, n: usize) -> (Candidates<3>, Candidates<5>) {
-        let s = self.swap_words;
+    fn lookahead_candidates(&self, n: usize) -> ([usize; 2], [usize; 3]) {
         let mut peek = self.rng.clone();
-        let mut w = [0u32; 2 * MAX_SWAP_WORDS + 16];
-        for x in &mut w[..2 * s + 16] {
+        let mut w = [0u32; 12];
+        for x in &mut w {
             *x = peek.next_u32();
         }
         let vertex = |o: usize| ((w[o] as u64 * n as u64) >> 32) as usize;
-        // Uniforms that may or may not be drawn per move: Metropolis of the
-        // displacement, and of the swap when there is one.
-        let uniforms = if s > 0 { 2 } else { 1 };
-        let mut next = Candidates::default();
-        for k in 0..=uniforms {
-            next.push(vertex(s + 2 * k));
-        }
-        let mut after = Candidates::default();
-        for k in 0..=2 * uniforms {
-            after.push(vertex(2 * s + 7 + 2 * k));
-        }
-        (next, after)
+        ([vertex(0), vertex(2)], [vertex(7), vertex(9), vertex(11)])
     }
+
     /// The blocked order's sweep (see `order`): blocks in a random order, the vertices of
     /// each block in a random order, a swap attempt after each displacement as always.
     #[inline(never)]
@@ -627,7 +579,6 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             order: SweepOrder::Random,
             visits: order::Visits::default(),
             lookahead: false,
-            swap_words: 0,
         }
         .with_lookahead_for_size();
         chain.set_hmc(st.hmc);
@@ -691,19 +642,18 @@ mod tests {
         let n = chain.shell.x.len();
         let (mut hits_next, mut hits_after) = (0, 0);
         // The candidates for the move after next, made one and two moves ago.
-        let mut pending: [Option<Candidates<5>>; 2] = [None, None];
+        let mut pending: [Option<[usize; 3]>; 2] = [None, None];
         for _ in 0..moves {
             let v = chain.rng.random_range(0..n as u32) as usize;
             if let Some(after) = pending[1] {
-                hits_after += usize::from(after.as_slice().contains(&v));
+                hits_after += usize::from(after.contains(&v));
             }
             let d = chain.draw_box();
             let (next, after) = chain.lookahead_candidates(n);
             pending = [Some(after), pending[0]];
             chain.attempt(v, d, t);
-            chain.swap_move(t);
             let actual = chain.rng.clone().random_range(0..n as u32) as usize;
-            hits_next += usize::from(next.as_slice().contains(&actual));
+            hits_next += usize::from(next.contains(&actual));
         }
         (
             hits_next as f64 / moves as f64,
@@ -725,29 +675,30 @@ mod tests {
         let shell = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
         let mut c = VesicleChain::new(one, shell, 1, stream(3, 1), 0.05);
         let (next, after) = hit_rates(&mut c, 20_000, 1e-3);
-        assert!(next > 0.999 && after > 0.999, "one type: {next} {after}");
-        for n_types in [2usize, 3] {
-            let params: Vec<(f64, f64)> =
-                (0..n_types).map(|k| (2.0, 0.3 / (k + 1) as f64)).collect();
-            let model = Arc::new(Model::new(
-                mesh.clone(),
-                Typed::new(&params),
-                Bend(SeungNelson),
-                LineTension { gamma: 1e-3 },
-                Absent,
-            ));
-            let types: Vec<u8> = (0..n)
-                .map(|v| (v % (3 * n_types)).min(n_types - 1) as u8)
-                .collect();
-            let shell = Shell::new(&mesh, mesh.positions.clone(), types);
-            let mut c = VesicleChain::new(model, shell, n_types, stream(4, 1), 0.05);
-            assert_eq!(c.swap_words, if n_types == 2 { 2 } else { 4 });
-            let (next, after) = hit_rates(&mut c, 20_000, 1e-3);
-            assert!(
-                next > 0.999 && after > 0.999,
-                "{n_types} types: {next} {after}"
-            );
-            assert!(c.stats.swap.accepted > 0);
-        }
+        assert!(next > 0.999 && after > 0.999, "{next} {after}");
+        assert!(c.stats.displacement.accepted > 1000 && c.stats.displacement.accepted < 19_000);
+    }
+
+    #[test]
+    fn the_lookahead_is_off_with_type_swaps_and_for_small_meshes() {
+        let mesh = Arc::new(Mesh::icosadeltahedron(6, 0));
+        let n = mesh.n_vertices();
+        let model = Arc::new(Model::new(
+            mesh.clone(),
+            Typed::new(&[(2.0, 0.3), (2.0, 0.1)]),
+            Bend(SeungNelson),
+            LineTension { gamma: 1e-3 },
+            Absent,
+        ));
+        let types: Vec<u8> = (0..n).map(|v| u8::from(v % 7 == 0)).collect();
+        let shell = Shell::new(&mesh, mesh.positions.clone(), types);
+        let mut c = VesicleChain::new(model.clone(), shell.clone(), 2, stream(4, 1), 0.05);
+        assert!(!c.lookahead, "small mesh");
+        c.set_lookahead(true);
+        assert!(!c.lookahead, "swaps");
+        let all_hard = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
+        let mut c = VesicleChain::new(model, all_hard, 2, stream(4, 1), 0.05);
+        c.set_lookahead(true);
+        assert!(c.lookahead, "two types declared, one present: no swaps");
     }
 }

@@ -75,7 +75,10 @@ impl Mesh {
     }
 
     fn icosadeltahedron_with(p: u32, q: u32, project: bool) -> Mesh {
-        let (mut x, triangles) = icosadeltahedron::build_with(p, q, project);
+        let (mut x, mut triangles) = icosadeltahedron::build_with(p, q, project);
+        // The builder grows both by pushing; a run keeps them for its whole length.
+        x.shrink_to_fit();
+        triangles.shrink_to_fit();
         let mut mesh = Mesh::from_triangles(p, q, &x, triangles)
             .expect("the icosadeltahedron builder made an invalid mesh");
         let mean: f64 = mesh
@@ -119,6 +122,7 @@ impl Mesh {
             .map(|&(a, b)| [a, b])
             .collect();
         edges.sort_unstable();
+        edges.shrink_to_fit();
         let mut edge_index: HashMap<(u32, u32), u32> = HashMap::with_capacity(edges.len());
         let mut edge_triangles = Vec::with_capacity(edges.len());
         let mut edge_wings = Vec::with_capacity(edges.len());
@@ -145,11 +149,13 @@ impl Mesh {
             }
         }
         let mut star_offsets = Vec::with_capacity(n + 1);
-        let mut star_ring = Vec::new();
-        let mut star_triangle = Vec::new();
-        let mut star_outer_triangle = Vec::new();
-        let mut star_spoke_edge = Vec::new();
-        let mut star_rotation = Vec::new();
+        // Every triangle is in the star of each of its three corners.
+        let slots = 3 * triangles.len();
+        let mut star_ring = Vec::with_capacity(slots);
+        let mut star_triangle = Vec::with_capacity(slots);
+        let mut star_outer_triangle = Vec::with_capacity(slots);
+        let mut star_spoke_edge = Vec::with_capacity(slots);
+        let mut star_rotation = Vec::with_capacity(slots);
         let mut defects = Vec::new();
         star_offsets.push(0u32);
         for v in 0..n as u32 {

@@ -16,12 +16,12 @@
 //! 4. A chain saved with `state()` (through JSON, as a checkpoint stores it) and rebuilt
 //!    continues bit for bit in every order; a random-order state is written exactly as
 //!    before the orders existed (no `order` field).
-//! 5. The random order's lookahead prefetch leaves the trajectory bit for bit unchanged
-//!    (one type, two types, three types).
+//! 5. The random order's lookahead prefetch (on from 50 000 vertices) leaves the
+//!    trajectory bit for bit unchanged.
 
 use std::sync::Arc;
 
-use vesica::mc::{ChainState, SweepOrder, VesicleChain, BLOCK};
+use vesica::mc::{ChainState, SweepOrder, VesicleChain, BLOCK, LOOKAHEAD_MIN_VERTICES};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, Displacement, LineTension, Model, SeungNelson, Typed, Uniform};
@@ -387,43 +387,21 @@ fn every_order_resumes_bit_for_bit_from_a_saved_state() {
 
 #[test]
 fn the_random_orders_prefetch_leaves_the_trajectory_unchanged() {
+    // N = 100 002: the prefetch is on by default (LOOKAHEAD_MIN_VERTICES).
     let t = 1e-3;
-    // One type.
-    let model = sn_model(6, 0, 0.3);
+    let model = sn_model(100, 0, 0.3);
     let mesh = model.mesh.clone();
     let n = mesh.n_vertices();
+    assert!(n >= LOOKAHEAD_MIN_VERTICES);
     let shell = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
-    let mut on = VesicleChain::new(model.clone(), shell.clone(), 1, stream(7, 1), 0.05);
+    let mut on = VesicleChain::new(model.clone(), shell, 1, stream(7, 1), 0.01);
     let mut off = on.clone();
-    on.set_lookahead(true);
     off.set_lookahead(false);
-    for _ in 0..40 {
+    for _ in 0..3 {
         on.sweep(t);
         off.sweep(t);
     }
-    assert!(on.stats.displacement.accepted > 0);
-    assert_eq!(on.state(), off.state(), "one type");
-    // Two types (one swap pair) and three types (several pairs: more words per swap).
-    let two_model = lt_model(1e-3);
-    let m2 = two_model.mesh.clone();
-    let mut types = vec![0u8; m2.n_vertices()];
-    types[..5].fill(1);
-    let shell2 = Shell::new(&m2, m2.positions.clone(), types);
-    let mut on2: LtChain = VesicleChain::new(two_model, shell2, 2, stream(8, 1), 0.05);
-    let mut off2 = on2.clone();
-    on2.set_lookahead(true);
-    off2.set_lookahead(false);
-    let mut on3 = three_types(SweepOrder::Random, 9);
-    let mut off3 = on3.clone();
-    on3.set_lookahead(true);
-    off3.set_lookahead(false);
-    for _ in 0..40 {
-        on2.sweep(t);
-        off2.sweep(t);
-        on3.sweep(t);
-        off3.sweep(t);
-    }
-    assert!(on2.stats.swap.accepted > 0 && on3.stats.swap.accepted > 0);
-    assert_eq!(on2.state(), off2.state(), "two types");
-    assert_eq!(on3.state(), off3.state(), "three types");
+    let acc = on.stats.displacement.rate();
+    assert!(acc > 0.1 && acc < 0.9, "acceptance {acc}");
+    assert_eq!(on.state(), off.state());
 }
