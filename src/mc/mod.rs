@@ -23,7 +23,7 @@ pub use order::{SweepOrder, BLOCK};
 /// Smallest mesh on which the random order prefetches the next moves' vertices (chains
 /// without type swaps only): below it the shell's data stays in or near the core's L2
 /// and the lookahead costs more than it saves (docs/performance.md has the figures).
-pub const LOOKAHEAD_MIN_VERTICES: usize = 50_000;
+pub const LOOKAHEAD_MIN_VERTICES: usize = 32_000;
 
 /// A hint to the memory system (no effect on any value).
 #[inline(always)]

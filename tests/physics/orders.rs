@@ -16,7 +16,7 @@
 //! 4. A chain saved with `state()` (through JSON, as a checkpoint stores it) and rebuilt
 //!    continues bit for bit in every order; a random-order state is written exactly as
 //!    before the orders existed (no `order` field).
-//! 5. The random order's lookahead prefetch (on from 50 000 vertices) leaves the
+//! 5. The random order's lookahead prefetch (on from 32 000 vertices) leaves the
 //!    trajectory bit for bit unchanged.
 
 use std::sync::Arc;
@@ -404,4 +404,22 @@ fn the_random_orders_prefetch_leaves_the_trajectory_unchanged() {
     let acc = on.stats.displacement.rate();
     assert!(acc > 0.1 && acc < 0.9, "acceptance {acc}");
     assert_eq!(on.state(), off.state());
+}
+
+#[test]
+fn memory_per_vertex_is_what_docs_performance_md_states() {
+    // The figures docs/performance.md quotes: exact capacities, no growth slack.
+    let model = sn_model(30, 30, 0.3);
+    let mesh = model.mesh.clone();
+    let n = mesh.n_vertices();
+    let shell = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
+    let chain = VesicleChain::new(model.clone(), shell, 1, stream(1, 1), 0.05);
+    let (mesh_b, chain_b) = (mesh.heap_bytes() as f64 / n as f64, chain.heap_bytes() as f64 / n as f64);
+    println!("mesh {mesh_b:.1} B/vertex, chain {chain_b:.1} B/vertex");
+    // 24 positions + 24 triangles + 24 edges + 48 edge triangles and wings + 4 offsets
+    // + 4 x 24 star arrays + 6 rotations = 226, less a little for the 12 five-fold stars.
+    assert!((225.0..226.5).contains(&mesh_b), "mesh {mesh_b}");
+    // 24 positions + 48 normals + 1 type, and the swap lists (member lists and slots,
+    // 4 + 4; kept for one-type shells too, as checkpoints store them).
+    assert!((80.9..82.0).contains(&chain_b), "chain {chain_b}");
 }
