@@ -38,6 +38,9 @@ def sweep_file(scene, gammas, sweeps, seed):
         "[set]",
         f'"sampler.sweeps" = {sweeps}',
         '"sampler.quench" = true',
+        # docs/figures/buckling_curve.* were made with the random sweep order, the
+        # default until docs/performance.md's measurements: pinned so that they remake.
+        '"sampler.order" = "random"',
         '"output.frame_every" = 1000000',
         '"output.checkpoint_every" = 1000000',
         '"output.sample_every" = 1000',

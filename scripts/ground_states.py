@@ -207,6 +207,9 @@ def scene_text(scene, method, sweeps, seed, ladder=None, hmc=True, every=None):
         "step = 0.05",
         "quench = true",
         f"replicas = {replicas_of(method)}",
+        # The committed benchmark (docs/ground_states.md) was measured with the random
+        # order, the default until docs/performance.md's measurements: pinned so it remakes.
+        'order = "random"',
     ]
     if base == "temper4":
         lnr = 1.81 / math.sqrt(1.5 * n)

@@ -5,7 +5,7 @@
 # passed to `vesica run` (e.g. --set energy.bend=critical).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-V=target/release/vesica
+V=${VESICA:-target/release/vesica}
 [ -x "$V" ] || cargo build --release
 command -v valgrind >/dev/null || { echo "needs valgrind (apt-get install valgrind)" >&2; exit 1; }
 d=$(mktemp -d)

@@ -11,6 +11,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 V=target/release/vesica
+# The committed figures were drawn with the random sweep order, the default until the
+# measurements of docs/performance.md: pinned, so that they remake byte for byte.
+# ORDER=sequential draws the single runs (fig1, fig3, fig4, fig7) with today's default;
+# the sweeps (curve, fig6, fig6_paper) pin the order in their sweep files.
+ORDER=${ORDER:-random}
 OUT=${OUT:-/tmp/vesica-reproduce}
 FIG=docs/figures
 mkdir -p "$OUT" "$FIG"
@@ -21,21 +26,21 @@ snap() { python3 scripts/snapshot.py "$1" -o "$2"; }
 timed() { local t0=$SECONDS; "$@"; echo "  ($((SECONDS - t0)) s: $*)"; }
 
 if has fig1; then
-  timed $V run runs/buckling.toml -o "$OUT/fig1_g170.h5" --force -q --set sampler.quench=true
-  timed $V run runs/buckling.toml -o "$OUT/fig1_g3500.h5" --force -q --set material.fvk=3500 --set sampler.quench=true
+  timed $V run runs/buckling.toml -o "$OUT/fig1_g170.h5" --force -q --set sampler.quench=true --set sampler.order=$ORDER
+  timed $V run runs/buckling.toml -o "$OUT/fig1_g3500.h5" --force -q --set material.fvk=3500 --set sampler.quench=true --set sampler.order=$ORDER
   snap "$OUT/fig1_g170.h5" "$FIG/fig1_gamma170.png"
   snap "$OUT/fig1_g3500.h5" "$FIG/fig1_gamma3500.png"
 fi
 if has fig3; then
-  timed $V run runs/two_component.toml -o "$OUT/fig3.h5" --force -q
+  timed $V run runs/two_component.toml -o "$OUT/fig3.h5" --force -q --set sampler.order=$ORDER
   snap "$OUT/fig3.h5" "$FIG/fig3_two_component.png"
 fi
 if has fig4; then
-  timed $V run runs/line_tension.toml -o "$OUT/fig4.h5" --force -q
+  timed $V run runs/line_tension.toml -o "$OUT/fig4.h5" --force -q --set sampler.order=$ORDER
   snap "$OUT/fig4.h5" "$FIG/fig4_line_tension.png"
 fi
 if has fig7; then
-  timed $V run runs/critical_angle.toml -o "$OUT/fig7.h5" --force -q
+  timed $V run runs/critical_angle.toml -o "$OUT/fig7.h5" --force -q --set sampler.order=$ORDER
   snap "$OUT/fig7.h5" "$FIG/fig7_critical_angle.png"
 fi
 if has curve; then

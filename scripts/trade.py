@@ -53,6 +53,9 @@ def run_one(vesica, system, method, budget, seed, replicas, workdir):
     else:
         sets += ["sampler.kind=\"anneal\"", f"sampler.sweeps={budget}",
                  f"sampler.schedule.t_start={t_top}"]
+    # docs/trade.md was measured with the random sweep order (the default until
+    # docs/performance.md's measurements): pinned so that it remakes.
+    sets.append('sampler.order="random"')
     cmd = [vesica, "run", scene, "-o", out, "--force", "-q", "--threads", "1", "--seed", str(seed)]
     for s in sets:
         cmd += ["--set", s]

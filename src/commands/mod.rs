@@ -19,7 +19,7 @@ pub use run::{
     ResumeArgs, RunArgs, MAX_THREADS_PER_CORE,
 };
 
-use crate::error::RunError;
+use crate::error::{InputError, RunError};
 
 /// `vesica export`: writes the files and prints their names.
 pub fn export(
@@ -70,7 +70,7 @@ pub fn sweep(
         return Ok(ExitCode::SUCCESS);
     }
     catch_signals();
-    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let jobs = jobs_in_range(jobs)?;
     let opts = crate::sweep::SweepOptions {
         task_index,
         jobs,
@@ -84,4 +84,41 @@ pub fn sweep(
     let report = crate::sweep::run_sweep_with(file, output, &opts)?;
     println!("{report}");
     Ok(ExitCode::SUCCESS)
+}
+
+/// `sweep --jobs`: the cores by default, at most as many as `--threads` allows (each
+/// job is a thread; far more only thrash, and a typo like 20000 would exhaust the
+/// process table).
+fn jobs_in_range(jobs: Option<usize>) -> Result<usize, InputError> {
+    let most = run::max_threads();
+    match jobs {
+        None => Ok(most / run::MAX_THREADS_PER_CORE),
+        Some(j) if j > most => Err(InputError(format!(
+            "--jobs: {j} is out of range: must be 1 to {most} ({} per core of the {} available)",
+            run::MAX_THREADS_PER_CORE,
+            most / run::MAX_THREADS_PER_CORE
+        ))),
+        Some(j) => Ok(j),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn sweep_jobs_default_to_the_cores_and_are_bounded_like_threads() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert_eq!(super::jobs_in_range(None).unwrap(), cores);
+        let most = super::run::max_threads();
+        assert_eq!(super::jobs_in_range(Some(most)).unwrap(), most);
+        let e = super::jobs_in_range(Some(most + 1))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(&format!(
+                "--jobs: {} is out of range: must be 1 to {most}",
+                most + 1
+            )),
+            "{e}"
+        );
+    }
 }

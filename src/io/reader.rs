@@ -76,7 +76,7 @@ impl VesicaFile {
     /// The stored scene, parsed and validated again (named `OUT.h5:/scene` in errors).
     pub fn loaded_scene(&self) -> Result<LoadedScene, InputError> {
         let name = PathBuf::from(format!("{}:/scene", self.path.display()));
-        crate::scene::parse(&name, &self.scene_text, &[])
+        crate::scene::parse_stored(&name, &self.scene_text)
     }
 
     /// An error unless the run is complete (only then is there a final state).

@@ -19,9 +19,11 @@ pub(super) fn default_theta_c_deg() -> f64 {
 pub(super) fn default_sampler_kind() -> SamplerKind {
     SamplerKind::Anneal
 }
-/// Random vertex choice: the order of every run made before `sampler.order` existed.
+/// Sequential: each vertex once per sweep in storage order; it mixes as well per sweep
+/// as random choice and costs less, the more so the larger the shell
+/// (docs/performance.md). Earlier runs, and their files, were random: `parse_stored`.
 pub(super) fn default_sweep_order() -> SweepOrder {
-    SweepOrder::Random
+    SweepOrder::Sequential
 }
 pub(super) fn default_sweeps() -> u64 {
     20000

@@ -45,6 +45,32 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, InputError
 /// with its bases merged, overrides applied and every value checked.
 pub fn parse(path: &Path, text: &str, overrides: &[String]) -> Result<LoadedScene, InputError> {
     let table = compose::read_table(path, text)?;
+    parse_table(path, table, overrides)
+}
+
+/// A scene as a vesica file or checkpoint stores it (its resolved text), parsed and
+/// checked again. Resolved text leaves out `sampler.order` when the order is "random",
+/// as every file did before the key existed and while random was the default: so a
+/// stored scene without it is a random-order run, whatever today's default for new
+/// scenes (docs/format.md).
+pub fn parse_stored(path: &Path, text: &str) -> Result<LoadedScene, InputError> {
+    let mut table = compose::read_table(path, text)?;
+    if let toml::Value::Table(sampler) = table
+        .entry("sampler")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+    {
+        sampler
+            .entry("order")
+            .or_insert_with(|| toml::Value::String("random".into()));
+    }
+    parse_table(path, table, &[])
+}
+
+fn parse_table(
+    path: &Path,
+    table: toml::Table,
+    overrides: &[String],
+) -> Result<LoadedScene, InputError> {
     let (mut table, bases) = compose::resolve(path, table)?;
     for o in overrides {
         let at = |m: String| {

@@ -29,8 +29,43 @@ fn stored_scenes_of_earlier_versions_round_trip_exactly() {
         include_str!("golden/anneal_quickstart.toml"),
         include_str!("golden/tempering_two_types.toml"),
     ] {
-        assert_eq!(ok(text).to_toml(), text);
+        let stored = parse_stored(Path::new("OUT.h5:/scene"), text)
+            .unwrap()
+            .scene;
+        assert_eq!(stored.to_toml(), text);
+        // Both were random-order runs, the default when they were written.
+        assert_eq!(stored.sampler.order, crate::mc::SweepOrder::Random);
     }
+}
+
+/// New scenes sweep sequentially unless they say otherwise; the stored text names the
+/// order whenever it is not random, and reads back as the same run.
+#[test]
+fn new_scenes_default_to_the_sequential_order_and_store_it() {
+    use crate::mc::SweepOrder;
+    let s = ok(SMALL);
+    assert_eq!(s.sampler.order, SweepOrder::Sequential);
+    let text = s.to_toml();
+    assert!(text.contains("order = \"sequential\"\n"), "{text}");
+    let back = parse_stored(Path::new("OUT.h5:/scene"), &text)
+        .unwrap()
+        .scene;
+    assert_eq!(back, s);
+    for (name, order) in [
+        ("random", SweepOrder::Random),
+        ("blocked", SweepOrder::Blocked),
+    ] {
+        let s = ok(&format!("{SMALL}[sampler]\norder = \"{name}\"\n"));
+        assert_eq!(s.sampler.order, order);
+        let back = parse_stored(Path::new("OUT.h5:/scene"), &s.to_toml())
+            .unwrap()
+            .scene;
+        assert_eq!(back, s);
+    }
+    // Random is left out of the stored text, as in every file before the key existed.
+    assert!(!ok(&format!("{SMALL}[sampler]\norder = \"random\"\n"))
+        .to_toml()
+        .contains("order"));
 }
 
 #[test]

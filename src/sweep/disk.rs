@@ -63,7 +63,7 @@ pub(super) fn inspect(path: &Path, scene: &Scene) -> OnDisk {
     let status = read_attr_str(&f, "status").unwrap_or_default();
     let same = read_attr_str(&f, "scene")
         .ok()
-        .and_then(|t| crate::scene::parse(path, &t, &[]).ok())
+        .and_then(|t| crate::scene::parse_stored(path, &t).ok())
         .is_some_and(|s| same_scene(&s.scene, scene));
     OnDisk::File {
         status,

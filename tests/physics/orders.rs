@@ -414,7 +414,10 @@ fn memory_per_vertex_is_what_docs_performance_md_states() {
     let n = mesh.n_vertices();
     let shell = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
     let chain = VesicleChain::new(model.clone(), shell, 1, stream(1, 1), 0.05);
-    let (mesh_b, chain_b) = (mesh.heap_bytes() as f64 / n as f64, chain.heap_bytes() as f64 / n as f64);
+    let (mesh_b, chain_b) = (
+        mesh.heap_bytes() as f64 / n as f64,
+        chain.heap_bytes() as f64 / n as f64,
+    );
     println!("mesh {mesh_b:.1} B/vertex, chain {chain_b:.1} B/vertex");
     // 24 positions + 24 triangles + 24 edges + 48 edge triangles and wings + 4 offsets
     // + 4 x 24 star arrays + 6 rotations = 226, less a little for the 12 five-fold stars.

@@ -319,7 +319,7 @@ fn while_written(path: &Path, writer: Option<Writer>) -> Info {
     let sweeps_total = read.as_ref().ok().and_then(|c| {
         let name = PathBuf::from(format!("{}:scene", cp_path.display()));
         Some(
-            crate::scene::parse(&name, &c.scene, &[])
+            crate::scene::parse_stored(&name, &c.scene)
                 .ok()?
                 .scene
                 .sampler
