@@ -36,6 +36,18 @@ pub enum RunError {
         done: u64,
         hours: f64,
     },
+    /// `vesica sweep --max-hours`: the running points checkpointed, no new one started
+    /// (exit [`EXIT_TIME_LIMIT`]); the same command continues the sweep.
+    #[error("{}: stopped by --max-hours {hours}: {complete} of {points} points complete, {stopped} stopped with a checkpoint, {waiting} not started, {failed} failed; run the same `vesica sweep` again to continue", .dir.display())]
+    SweepTimeLimit {
+        dir: PathBuf,
+        hours: f64,
+        points: usize,
+        complete: usize,
+        stopped: usize,
+        waiting: usize,
+        failed: usize,
+    },
 }
 
 /// The exit code of a run stopped by `--max-hours` (checkpointed: `vesica resume` goes on).

@@ -136,6 +136,10 @@ enum Command {
         /// skipped and interrupted ones resumed.
         #[arg(long)]
         force: bool,
+        /// Stop before this job has run H hours: running points checkpoint, no new point
+        /// starts, exit code 3; the same command continues (a SLURM job's time limit).
+        #[arg(long, value_name = "H")]
+        max_hours: Option<f64>,
         /// Only print the number of points (to size a job array).
         #[arg(long)]
         count: bool,
@@ -270,7 +274,7 @@ fn main() -> ExitCode {
             eprintln!("vesica: {e}");
             ExitCode::from(130)
         }
-        Err(e @ RunError::TimeLimit { .. }) => {
+        Err(e @ (RunError::TimeLimit { .. } | RunError::SweepTimeLimit { .. })) => {
             eprintln!("vesica: {e}");
             ExitCode::from(EXIT_TIME_LIMIT)
         }
@@ -393,9 +397,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             task_index,
             jobs,
             force,
+            max_hours,
             count,
             quiet,
-        } => commands::sweep(&file, &output, task_index, jobs, force, count, quiet),
+        } => commands::sweep(
+            &file, &output, task_index, jobs, force, max_hours, count, quiet,
+        ),
         Command::Energy { file } => commands::check_energy(&file),
         Command::Mesh { p, q } => commands::describe_mesh(p, q),
         Command::Info { file, json } => commands::info(&file, json),

@@ -821,3 +821,85 @@ fn a_second_sweep_on_the_same_directory_is_refused() {
     assert_eq!(rep.points[1].action, Action::Skipped);
     assert_eq!(rep.count(Action::Ran), 3);
 }
+
+/// `sweep --max-hours`: a limit far below one block stops each job after the first
+/// block of one point (exit 3, nothing else started); the same command, job after job,
+/// ends the sweep with every point and the summary as an uninterrupted sweep's.
+#[test]
+fn max_hours_stops_a_sweep_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
+    let _g = CHILD.write().unwrap_or_else(|e| e.into_inner());
+    let (_d, file, out) = setup(GRID);
+    let whole = out.with_file_name("whole");
+    let (f, w, o) = (
+        file.to_str().unwrap(),
+        whole.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let run = |args: &[&str]| {
+        let r = common::vesica().args(args).output().unwrap();
+        (
+            r.status.code(),
+            String::from_utf8_lossy(&r.stderr).into_owned(),
+        )
+    };
+    assert_eq!(run(&["sweep", f, "-o", w, "--jobs", "1", "-q"]).0, Some(0));
+    let mut jobs = 0;
+    loop {
+        let (code, err) = run(&[
+            "sweep",
+            f,
+            "-o",
+            o,
+            "--jobs",
+            "2",
+            "-q",
+            "--max-hours",
+            "1e-9",
+        ]);
+        jobs += 1;
+        assert!(jobs < 60, "the chain does not end: {err}");
+        match code {
+            Some(3) => {
+                assert!(
+                    err.contains(": stopped by --max-hours 0.000000001: "),
+                    "{err}"
+                );
+                assert!(
+                    err.contains("run the same `vesica sweep` again to continue"),
+                    "{err}"
+                );
+                assert!(
+                    !out.join("summary.csv").exists(),
+                    "a summary before the end"
+                );
+            }
+            Some(0) => break,
+            c => panic!("sweep exited {c:?}: {err}"),
+        }
+    }
+    // 4 points of 100 sweeps in blocks of 50: more than one job each, never all in one.
+    assert!(jobs > 4, "{jobs} jobs");
+    for i in 0..4 {
+        let name = format!("point_00{i}.h5");
+        common::assert_same_datasets(&whole.join(&name), &out.join(&name), &name);
+    }
+    let strip = |p: &Path| {
+        let (h, rows) = csv_rows(p);
+        let wall = h.iter().position(|c| c == "wall_seconds").unwrap();
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove(wall);
+                r
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        strip(&whole.join("summary.csv")),
+        strip(&out.join("summary.csv"))
+    );
+    // A bad limit is bad input: exit 2.
+    for bad in ["0", "-1", "nan", "inf"] {
+        let (code, err) = run(&["sweep", f, "-o", o, "--max-hours", bad]);
+        assert_eq!(code, Some(2), "--max-hours {bad}: {err}");
+    }
+}

@@ -62,6 +62,7 @@ pub fn sweep(
     task_index: Option<usize>,
     jobs: Option<usize>,
     force: bool,
+    max_hours: Option<f64>,
     count: bool,
     quiet: bool,
 ) -> Result<ExitCode, RunError> {
@@ -69,12 +70,14 @@ pub fn sweep(
         println!("{}", crate::sweep::point_count(file)?);
         return Ok(ExitCode::SUCCESS);
     }
+    check_max_hours(max_hours)?;
     catch_signals();
     let jobs = jobs_in_range(jobs)?;
     let opts = crate::sweep::SweepOptions {
         task_index,
         jobs,
         force,
+        max_hours,
         progress: if quiet {
             crate::driver::Progress::Quiet
         } else {

@@ -12,11 +12,12 @@ use super::plan::{open, Sweep};
 use super::progress::{duration_text, SweepProgress};
 use super::summary::{read_row, write_summary};
 use super::{Action, Point, PointReport, SweepReport};
-use crate::driver::{Progress, RunOptions};
+use crate::driver::control::LIMIT_FRACTION;
+use crate::driver::{Progress, ResumeOptions, RunOptions};
 use crate::error::{InputError, RunError};
 
 /// How to run a sweep (the command line's options).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SweepOptions {
     /// Run only this point (a SLURM job-array task).
     pub task_index: Option<usize>,
@@ -24,6 +25,8 @@ pub struct SweepOptions {
     pub jobs: usize,
     /// Also re-run points whose complete output was made by another scene.
     pub force: bool,
+    /// `--max-hours`: the wall-time limit of the whole sweep, from its start.
+    pub max_hours: Option<f64>,
     /// `Auto`: a timestamped line per finished point with the overall progress and ETA
     /// on stderr (above a progress bar on a terminal); `Quiet`: nothing.
     pub progress: Progress,
@@ -44,6 +47,7 @@ pub fn run_sweep(
             task_index,
             jobs,
             force,
+            max_hours: None,
             progress: Progress::Auto,
         },
     )
@@ -75,7 +79,10 @@ pub fn run_sweep(
 /// point's status says what its file holds) and the call returns `RunError::Failed`
 /// naming the failed points. On SIGINT/SIGTERM the running points checkpoint, no new
 /// point starts, no summary is written, and the first `RunError::Interrupted` is
-/// returned: running the same sweep again resumes them.
+/// returned: running the same sweep again resumes them. With `max_hours`, each point
+/// runs with the time left until the sweep's own deadline (`--max-hours` of a run,
+/// counted from the sweep's start), no point starts after it, and the call returns
+/// `RunError::SweepTimeLimit` (exit 3) if any point was stopped or never started.
 pub fn run_sweep_with(
     file: &Path,
     dir: &Path,
@@ -86,6 +93,7 @@ pub fn run_sweep_with(
         task_index,
         jobs,
         force,
+        max_hours,
         progress,
     } = *opts;
     if jobs == 0 {
@@ -149,9 +157,11 @@ pub fn run_sweep_with(
         plans.len() - queue.len(),
         jobs.min(queue.len()).max(1)
     ));
-    let results = run_queue(&sweep, dir, &queue, jobs, &reporter);
+    let limit = max_hours.map(|hours| SweepLimit { hours, started });
+    let results = run_queue(&sweep, dir, &queue, jobs, limit, &reporter);
     reporter.finish();
 
+    let results_len = results.len();
     let mut errors: Vec<(usize, RunError)> = Vec::new();
     for (i, r) in results {
         match r {
@@ -167,6 +177,23 @@ pub fn run_sweep_with(
         .position(|(_, e)| matches!(e, RunError::Interrupted { .. }))
     {
         return Err(errors.swap_remove(pos).1);
+    }
+    let stopped = errors
+        .iter()
+        .filter(|(_, e)| matches!(e, RunError::TimeLimit { .. }))
+        .count();
+    let waiting = queue.len() - results_len;
+    if let (Some(hours), true) = (max_hours, stopped + waiting > 0) {
+        let complete = plans.len() - queue.len() + queue.len() - waiting - errors.len();
+        return Err(RunError::SweepTimeLimit {
+            dir: dir.to_path_buf(),
+            hours,
+            points: plans.len(),
+            complete,
+            stopped,
+            waiting,
+            failed: errors.len() - stopped,
+        });
     }
 
     let mut rows: Vec<PointReport> = (0..n)
@@ -219,17 +246,38 @@ pub fn run_sweep_with(
     Ok(report)
 }
 
-/// Runs the queue `jobs` points at a time; the results in index order. After an
-/// interrupt no new point starts.
+/// `sweep --max-hours`: one deadline for the whole sweep.
+#[derive(Debug, Clone, Copy)]
+struct SweepLimit {
+    hours: f64,
+    started: Instant,
+}
+
+impl SweepLimit {
+    /// The `--max-hours` of a point starting now, so that its own deadline (the
+    /// LIMIT_FRACTION of its hours after its start) is the sweep's; None once the
+    /// sweep's deadline has passed.
+    fn point_hours(&self) -> Option<f64> {
+        let elapsed = self.started.elapsed().as_secs_f64() / 3600.0;
+        let left = self.hours - elapsed / LIMIT_FRACTION;
+        (left > 0.0).then_some(left)
+    }
+}
+
+/// Runs the queue `jobs` points at a time; the results in index order, for the points
+/// that started. After an interrupt, a point stopped by the time limit or the sweep's
+/// deadline, no new point starts.
 fn run_queue(
     sweep: &Sweep,
     dir: &Path,
     queue: &[(usize, Plan)],
     jobs: usize,
+    limit: Option<SweepLimit>,
     reporter: &SweepProgress,
 ) -> Vec<(usize, Result<Action, RunError>)> {
     let next = AtomicUsize::new(0);
     let interrupted = AtomicBool::new(false);
+    let launched = AtomicBool::new(false);
     let results: Mutex<Vec<(usize, Result<Action, RunError>)>> = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..jobs.min(queue.len()) {
@@ -237,16 +285,27 @@ fn run_queue(
                 if interrupted.load(Ordering::SeqCst) {
                     break;
                 }
+                let first = !launched.swap(true, Ordering::SeqCst);
+                let hours = match limit.map(|l| l.point_hours()) {
+                    None => None,
+                    Some(Some(h)) => Some(h),
+                    // Past the deadline the process's first point still runs (its first
+                    // block, as a run's would), so a chain of jobs always progresses.
+                    Some(None) if first => Some(f64::MIN_POSITIVE),
+                    Some(None) => {
+                        interrupted.store(true, Ordering::SeqCst);
+                        break;
+                    }
+                };
                 let k = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&(i, plan)) = queue.get(k) else {
                     break;
                 };
                 let t0 = Instant::now();
                 // Validated before: only a file changed since (an `[initial]`) fails here.
-                let r = sweep
-                    .point(i)
-                    .map_err(RunError::from)
-                    .and_then(|p| run_point(&p, &dir.join(&p.file_name), plan).map(|a| (p, a)));
+                let r = sweep.point(i).map_err(RunError::from).and_then(|p| {
+                    run_point(&p, &dir.join(&p.file_name), plan, hours).map(|a| (p, a))
+                });
                 let label = || {
                     sweep
                         .keys
@@ -271,6 +330,11 @@ fn run_queue(
                         interrupted.store(true, Ordering::SeqCst);
                         Err(e)
                     }
+                    Err(e @ RunError::TimeLimit { .. }) => {
+                        interrupted.store(true, Ordering::SeqCst);
+                        reporter.point_done(i, &label(), "stopped by --max-hours, checkpointed");
+                        Err(e)
+                    }
                     Err(e) => {
                         let msg = e.to_string().replace('\n', " ");
                         reporter.point_done(i, &label(), &format!("FAILED: {msg}"));
@@ -289,9 +353,20 @@ fn run_queue(
     results
 }
 
-fn run_point(p: &Point, output: &Path, plan: Plan) -> Result<Action, RunError> {
+fn run_point(
+    p: &Point,
+    output: &Path,
+    plan: Plan,
+    max_hours: Option<f64>,
+) -> Result<Action, RunError> {
     if plan == Plan::Resume {
-        match crate::driver::resume(output, Progress::Quiet) {
+        let opts = ResumeOptions {
+            progress: Progress::Quiet,
+            max_hours,
+            extend: None,
+            keep_final_checkpoint: false,
+        };
+        match crate::driver::resume_with(output, &opts) {
             Ok(_) => return Ok(Action::Resumed),
             // A checkpoint that cannot be continued: start the point again.
             Err(RunError::Input(_)) => {}
@@ -299,6 +374,7 @@ fn run_point(p: &Point, output: &Path, plan: Plan) -> Result<Action, RunError> {
         }
     }
     remove_stale(output)?;
-    let opts = RunOptions::new(output.to_path_buf(), false, Progress::Quiet);
+    let mut opts = RunOptions::new(output.to_path_buf(), false, Progress::Quiet);
+    opts.max_hours = max_hours;
     crate::driver::run(&p.scene, &opts).map(|_| Action::Ran)
 }
