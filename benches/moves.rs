@@ -2,13 +2,14 @@
 //!
 //! cargo bench --bench moves
 //! Reported as elements/s = attempted moves/s (one move = a displacement, plus a type
-//! swap on multi-type shells).
+//! swap on multi-type shells). Each family in the random order (the names without an
+//! order, as before) and in the sequential order, the default of scenes.
 
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 
-use vesica::mc::VesicleChain;
+use vesica::mc::{SweepOrder, VesicleChain};
 use vesica::mesh::Mesh;
 use vesica::model::{
     Absent, Bend, Critical, LineTension, Material, Model, SeungNelson, Term, Typed, Uniform,
@@ -62,48 +63,59 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(n));
     g.sample_size(30);
 
-    let base = chain(&mesh, Uniform::new(2.0, 0.1), Bend(SeungNelson), Absent, 0);
-    g.bench_function("(18,10) stretch + seung-nelson: displacement sweep", |b| {
-        b.iter_batched_ref(
-            || base_clone(&base),
-            |ch| ch.sweep(1e-3),
-            BatchSize::LargeInput,
+    for (order, suffix) in [
+        (SweepOrder::Random, ""),
+        (SweepOrder::Sequential, ", sequential order"),
+    ] {
+        let base =
+            chain(&mesh, Uniform::new(2.0, 0.1), Bend(SeungNelson), Absent, 0).with_order(order);
+        g.bench_function(
+            format!("(18,10) stretch + seung-nelson: displacement sweep{suffix}"),
+            |b| {
+                b.iter_batched_ref(
+                    || base_clone(&base),
+                    |ch| ch.sweep(1e-3),
+                    BatchSize::LargeInput,
+                )
+            },
+        );
+        let crit = chain(
+            &mesh,
+            Uniform::new(2.0, 0.1),
+            Bend(Critical::from_degrees(14.0)),
+            Absent,
+            0,
         )
-    });
-    let crit = chain(
-        &mesh,
-        Uniform::new(2.0, 0.1),
-        Bend(Critical::from_degrees(14.0)),
-        Absent,
-        0,
-    );
-    g.bench_function(
-        "(18,10) stretch + critical angle: displacement sweep",
-        |b| {
-            b.iter_batched_ref(
-                || base_clone(&crit),
-                |ch| ch.sweep(1e-3),
-                BatchSize::LargeInput,
-            )
-        },
-    );
-    let two = chain(
-        &mesh,
-        Typed::new(&[(2.0, 0.1), (2.0, 0.005)]),
-        Bend(SeungNelson),
-        LineTension { gamma: 1e-3 },
-        (n as usize) / 20,
-    );
-    g.bench_function(
-        "(18,10) two-component + line tension: displacement + swap sweep",
-        |b| {
-            b.iter_batched_ref(
-                || base_clone(&two),
-                |ch| ch.sweep(1e-3),
-                BatchSize::LargeInput,
-            )
-        },
-    );
+        .with_order(order);
+        g.bench_function(
+            format!("(18,10) stretch + critical angle: displacement sweep{suffix}"),
+            |b| {
+                b.iter_batched_ref(
+                    || base_clone(&crit),
+                    |ch| ch.sweep(1e-3),
+                    BatchSize::LargeInput,
+                )
+            },
+        );
+        let two = chain(
+            &mesh,
+            Typed::new(&[(2.0, 0.1), (2.0, 0.005)]),
+            Bend(SeungNelson),
+            LineTension { gamma: 1e-3 },
+            (n as usize) / 20,
+        )
+        .with_order(order);
+        g.bench_function(
+            format!("(18,10) two-component + line tension: displacement + swap sweep{suffix}"),
+            |b| {
+                b.iter_batched_ref(
+                    || base_clone(&two),
+                    |ch| ch.sweep(1e-3),
+                    BatchSize::LargeInput,
+                )
+            },
+        );
+    }
     g.finish();
 }
 
