@@ -107,7 +107,7 @@
 //! runs/critical_angle.toml (theta_c = 5 degrees, 20 000 sweeps): 34 large facets, 47
 //! ridge junctions off the defects, 47% of the ridge length on the geodesics: irregular
 //! polyhedron. A constant-T = 1 run: mean-curvature ratio 13.9: crumpled. The coarse
-//! (6,3) shell of tests/analysis.rs at gamma = 3500 (20 000 sweeps): corner sharpness
+//! (6,3) shell of tests/io/analysis.rs at gamma = 3500 (20 000 sweeps): corner sharpness
 //! 7.6 with only 9 large facets (several ridges between faces stay below 1.5 theta_s):
 //! a sharp icosahedron since the facet count left the rule (it was called smooth).
 

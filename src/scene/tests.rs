@@ -197,7 +197,7 @@ fn shipped_scenes_read_and_their_stored_text_is_a_fixed_point() {
         let path = e.unwrap().path();
         let text = std::fs::read_to_string(&path).unwrap();
         // a sweep file, or a method meant as a base (no [mesh]: runs/ground_state.toml,
-        // run under a shell by tests/ground_states.rs)
+        // run under a shell by tests/cli/ground_states.rs)
         if path.extension().is_none_or(|x| x != "toml")
             || text.contains("[grid]")
             || !text.lines().any(|l| l.trim() == "[mesh]")

@@ -1,11 +1,66 @@
-//! Helpers shared by the command-line tests.
+//! Helpers shared by the command-line tests (tests/cli and tests/io).
 #![allow(dead_code)]
 
+use std::ffi::OsStr;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// A command for a child process that inherits no file descriptor but its stdio.
+///
+/// HDF5 opens files without close-on-exec: a child started while any test of this
+/// process holds an HDF5 file open would inherit it, with its lock, for as long as the
+/// child lives, and a concurrent test writing or resuming that file would find it busy.
+/// Each module's own lock once kept this apart within a module, and the modules ran in
+/// processes of their own; in one binary the modules share a process, so every child of
+/// every test starts here and marks the descriptors above stdio close-on-exec.
+pub fn command(program: impl AsRef<OsStr>) -> Command {
+    let mut c = Command::new(program);
+    // SAFETY: between fork and exec the closure makes only async-signal-safe system
+    // calls (close_range, fcntl, getrlimit) and allocates nothing.
+    unsafe {
+        c.pre_exec(|| {
+            close_on_exec_above_stdio();
+            Ok(())
+        });
+    }
+    c
+}
+
+/// Marks every descriptor from 3 up close-on-exec (stdio, already in place, stays).
+fn close_on_exec_above_stdio() {
+    // SAFETY: plain system calls on this process's own descriptor table.
+    unsafe {
+        let all = libc::syscall(
+            libc::SYS_close_range,
+            3 as libc::c_uint,
+            libc::c_uint::MAX,
+            libc::CLOSE_RANGE_CLOEXEC,
+        );
+        if all == 0 {
+            return;
+        }
+        // Kernels before 5.11: one descriptor at a time, up to the process's limit.
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        let top = if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) == 0 {
+            lim.rlim_cur.min(1 << 20) as libc::c_int
+        } else {
+            1024
+        };
+        for fd in 3..top {
+            let flags = libc::fcntl(fd, libc::F_GETFD);
+            if flags >= 0 {
+                libc::fcntl(fd, libc::F_SETFD, flags | libc::FD_CLOEXEC);
+            }
+        }
+    }
+}
+
 pub fn vesica() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_vesica"))
+    command(env!("CARGO_BIN_EXE_vesica"))
 }
 
 pub fn run_ok(args: &[&str]) -> Output {
@@ -98,7 +153,7 @@ pub fn spawn_run(scene: &Path, out: &Path, pause: std::time::Duration) -> std::p
 
 /// Sends a signal by name (INT, TERM) to a child.
 pub fn signal(child: &std::process::Child, name: &str) {
-    let ok = Command::new("kill")
+    let ok = command("kill")
         .args([format!("-{name}"), child.id().to_string()])
         .status()
         .unwrap();

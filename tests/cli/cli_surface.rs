@@ -1,12 +1,10 @@
 //! The command line's surface: closed pipes, argument errors, help examples, shell
 //! completions, manual pages, `vesica info` and the provenance attributes.
 
-mod common;
-
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 
-use common::*;
+use crate::common::*;
 
 /// A pipe whose reading end is already closed: the first write to it fails (EPIPE), as
 /// for `vesica ... | (exit 0)`.
@@ -241,7 +239,10 @@ fn completions_and_man_pages_cover_every_command() {
          _vesica vesica in vesica; printf '%s\\n' \"${{COMPREPLY[@]}}\"",
         path.display()
     );
-    let o = Command::new("bash").args(["-c", &probe]).output().unwrap();
+    let o = crate::common::command("bash")
+        .args(["-c", &probe])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let words: Vec<String> = String::from_utf8_lossy(&o.stdout)
         .lines()

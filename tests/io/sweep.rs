@@ -3,8 +3,6 @@
 //! points, SLURM-style task indices, input errors before anything is created, a changed
 //! sweep, and incomplete points (resumed from a checkpoint, or re-run).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -472,7 +470,7 @@ base = "base.toml"
         args.push("--set".into());
         args.push(o.clone());
     }
-    let mut child = common::vesica()
+    let mut child = crate::common::vesica()
         .args(&args)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -509,8 +507,8 @@ base = "base.toml"
         t.elapsed().as_secs_f64()
     );
     let (a, b) = (
-        common::datasets(&p0),
-        common::datasets(&whole.join("point_000.h5")),
+        crate::common::datasets(&p0),
+        crate::common::datasets(&whole.join("point_000.h5")),
     );
     assert_eq!(a.len(), b.len());
     for (x, y) in a.iter().zip(&b) {
@@ -613,7 +611,7 @@ fn the_bundled_example_sweep_is_valid() {
 }
 
 /// The whole example (about 2 minutes here):
-/// `cargo test --release --test sweep -- --ignored --nocapture`.
+/// `cargo test --release --test io sweep::the_bundled_example_sweep_runs -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn the_bundled_example_sweep_runs() {
@@ -733,7 +731,7 @@ fn a_million_point_grid_is_counted_without_expanding_and_a_larger_one_is_refused
 fn the_command_reports_progress_with_timestamps_and_an_eta() {
     let _g = CHILD.write().unwrap_or_else(|e| e.into_inner());
     let (_d, file, out) = setup(GRID);
-    let o = common::vesica()
+    let o = crate::common::vesica()
         .args([
             "sweep",
             file.to_str().unwrap(),
@@ -779,7 +777,7 @@ fn the_command_reports_progress_with_timestamps_and_an_eta() {
     };
     assert_eq!(stamps, sorted);
     // `--count` prints the number alone.
-    let o = common::vesica()
+    let o = crate::common::vesica()
         .args(["sweep", file.to_str().unwrap(), "-o", "unused", "--count"])
         .output()
         .unwrap();

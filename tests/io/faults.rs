@@ -4,14 +4,12 @@
 //! tmpfs; skipped with a message where it cannot be mounted) that never leaves an
 //! unreadable file.
 
-mod common;
-
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 use serde_json::{json, Value};
 use vesica::io::checkpoint::{self, Checkpoint, Expected};
 use vesica::io::lock::{self, OutputLock};
@@ -42,17 +40,26 @@ fn lock_holder_child() {
     std::thread::sleep(Duration::from_secs(60));
 }
 
+/// The harness's name of `lock_holder_child`, which it runs alone in a child process:
+/// the module path without the crate (`faults::lock_holder_child`).
+fn lock_holder_child_name() -> String {
+    match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::lock_holder_child"),
+        None => "lock_holder_child".to_string(),
+    }
+}
+
 fn spawn_holder(
     out: &Path,
 ) -> (
     std::process::Child,
     std::io::Lines<std::io::BufReader<std::process::ChildStdout>>,
 ) {
-    let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+    let mut child = crate::common::command(std::env::current_exe().unwrap())
         .args([
             "--ignored",
             "--exact",
-            "lock_holder_child",
+            &lock_holder_child_name(),
             "--nocapture",
             "--test-threads=1",
         ])
@@ -103,11 +110,11 @@ fn a_lock_held_by_another_process_is_named_and_released_when_it_dies() {
     let mine = OutputLock::acquire(&out).expect("taken over");
     assert_eq!(lock::holder(&out).unwrap().pid, Some(std::process::id()));
     // And now a child is refused in turn.
-    let child = std::process::Command::new(std::env::current_exe().unwrap())
+    let child = crate::common::command(std::env::current_exe().unwrap())
         .args([
             "--ignored",
             "--exact",
-            "lock_holder_child",
+            &lock_holder_child_name(),
             "--nocapture",
             "--test-threads=1",
         ])
@@ -184,7 +191,7 @@ fn fixture() -> &'static Fixture {
         signal(&child, "INT");
         let st = child.wait().unwrap();
         assert_eq!(st.code(), Some(130));
-        let cp_path = common::checkpoint_of(&out);
+        let cp_path = crate::common::checkpoint_of(&out);
         let bytes = std::fs::read(&cp_path).unwrap();
         let f = hdf5::File::open(&out).unwrap();
         let scene = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
@@ -671,7 +678,7 @@ struct Tmpfs {
 impl Tmpfs {
     fn mount(bytes: u64) -> Option<Tmpfs> {
         let dir = tempfile::tempdir().unwrap();
-        let ok = std::process::Command::new("mount")
+        let ok = crate::common::command("mount")
             .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
             .arg(dir.path())
             .stderr(std::process::Stdio::null())
@@ -717,12 +724,12 @@ impl Tmpfs {
 
 impl Drop for Tmpfs {
     fn drop(&mut self) {
-        let ok = std::process::Command::new("umount")
+        let ok = crate::common::command("umount")
             .arg(self.dir.path())
             .status()
             .is_ok_and(|s| s.success());
         if !ok {
-            let _ = std::process::Command::new("umount")
+            let _ = crate::common::command("umount")
                 .arg("-l")
                 .arg(self.dir.path())
                 .status();
@@ -1212,7 +1219,7 @@ fn an_immutable_checkpoint_is_reported_at_once() {
     let cp = dir.path().join("o.h5.checkpoint");
     std::fs::write(&cp, "old").unwrap();
     let chattr = |flag: &str| {
-        std::process::Command::new("chattr")
+        crate::common::command("chattr")
             .args([flag])
             .arg(&cp)
             .stderr(std::process::Stdio::null())

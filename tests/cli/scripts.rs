@@ -1,12 +1,9 @@
 //! The Python post-processing scripts on a file made here.
 
-mod common;
-
-use common::*;
-use std::process::Command;
+use crate::common::*;
 
 fn python(args: &[&str]) -> std::process::Output {
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .args(args)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
@@ -71,7 +68,7 @@ fn snapshot_and_run_plots_draw_a_real_file() {
         assert_png(p);
     }
     // A slot that does not exist is a usage error (exit 2), not a traceback.
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .args([
             "scripts/snapshot.py",
             h5,
@@ -157,7 +154,7 @@ fn compare_runs_tells_identical_runs_from_different_ones() {
     let (a, b, c) = (out("a.h5", "1"), out("b.h5", "1"), out("c.h5", "2"));
     let o = python(&["scripts/compare_runs.py", &a, &b]);
     assert!(String::from_utf8_lossy(&o.stdout).contains(" 0 differ"));
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .args(["scripts/compare_runs.py", &a, &c])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()

@@ -4,13 +4,11 @@
 //! SLURM's USR1 warning, --max-hours (exit 3), requeueing, and a point finished over
 //! three allocations that is bitwise the point of an uninterrupted sweep.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 
 fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm_sweep.sh")
@@ -45,7 +43,7 @@ fn log(dir: &Path) -> String {
 fn script_cmd(dir: &Path, sweep: &Path, out: &Path) -> Command {
     let bin = fake_slurm(dir);
     let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
-    let mut c = Command::new("bash");
+    let mut c = crate::common::command("bash");
     c.arg(script())
         .current_dir(dir)
         .env("PATH", path)
@@ -147,7 +145,7 @@ fn writer_pid(point: &Path) -> u32 {
 }
 
 fn kill(pid: u32, sig: &str) {
-    assert!(Command::new("kill")
+    assert!(crate::common::command("kill")
         .args([format!("-{sig}"), pid.to_string()])
         .status()
         .unwrap()

@@ -1,8 +1,6 @@
 //! The command line as a user meets it: runs, files, exit codes, determinism.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 fn read_f64(file: &std::path::Path, name: &str) -> Vec<f64> {
     hdf5::File::open(file)

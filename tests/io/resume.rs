@@ -1,12 +1,10 @@
 //! Checkpoints: a run interrupted at an arbitrary moment (SIGKILL) or by SIGINT and then
 //! resumed writes the same datasets, bit for bit, as an uninterrupted run.
 
-mod common;
-
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 
 const LONG: &str = r#"
 seed = 5

@@ -4,18 +4,16 @@
 //! datasets on 1 and 2 threads, and writes `/best` and `/population` that agree with a
 //! recomputation from the stored configurations.
 
-mod common;
-
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use common::*;
+use crate::common::*;
 use vesica::io::reader::{Stored, VesicaFile};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::scene::Scene;
 
-/// One test at a time (see tests/resume.rs: children inherit open HDF5 files).
+/// One test at a time (see tests/io/resume.rs: children inherit open HDF5 files).
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {

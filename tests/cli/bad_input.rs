@@ -20,20 +20,19 @@
 //! For TOML syntax errors KEY is the position, e.g. `line 5`.
 //!
 //! Every corpus file is one `#[test]` (listed in `corpus!` below; a test checks that
-//! the list and the directory agree), so a failing case shows up by name. `cargo test --release --test bad_input -- --nocapture` also
-//! prints what vesica said for every case.
+//! the list and the directory agree), so a failing case shows up by name.
+//! `cargo test --release --test cli bad_input:: -- --nocapture` also prints what vesica
+//! said for every case.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
+
+use crate::common::vesica;
 
 /// A case that does not finish in this time (e.g. validation missing and a run started)
 /// is killed and reported.
 const TIMEOUT: Duration = Duration::from_secs(60);
-
-fn vesica() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_vesica"))
-}
 
 fn corpus_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_input")

@@ -5,7 +5,6 @@
 //! its h5py / numpy / matplotlib are missing.
 
 use std::path::Path;
-use std::process::Command;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -25,7 +24,7 @@ const METHODS: [&str; 10] = [
 ];
 
 fn have_python() -> bool {
-    match Command::new("python3")
+    match crate::common::command("python3")
         .args(["-c", "import h5py, numpy, matplotlib"])
         .output()
     {
@@ -40,7 +39,7 @@ fn have_python() -> bool {
 }
 
 fn quick(work: &Path) -> String {
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .arg(Path::new(ROOT).join("scripts/ground_states.py"))
         .args([
             "--quick",
@@ -180,7 +179,7 @@ fn recommended_method_runs_as_a_base_under_a_shell() {
     )
     .unwrap();
     let out = dir.path().join("o.h5");
-    let o = Command::new(env!("CARGO_BIN_EXE_vesica"))
+    let o = crate::common::command(env!("CARGO_BIN_EXE_vesica"))
         .arg("run")
         .arg(&scene)
         .arg("-o")
@@ -196,7 +195,7 @@ fn recommended_method_runs_as_a_base_under_a_shell() {
     );
     assert!(out.exists());
 
-    let o = Command::new(env!("CARGO_BIN_EXE_vesica"))
+    let o = crate::common::command(env!("CARGO_BIN_EXE_vesica"))
         .arg("run")
         .arg(&method)
         .arg("-o")

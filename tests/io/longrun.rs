@@ -5,15 +5,13 @@
 //! where it makes no sense), the log lines' timestamps and the quench's progress, the
 //! checkpoint path rules, and the bounds on --threads and memory.
 
-mod common;
-
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 
 /// Two-component tempering at constant temperatures, with a quench.
 const CONSTANT: &str = r#"

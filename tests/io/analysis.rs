@@ -2,7 +2,6 @@
 //! through the command line, stored in and read back from its file.
 
 use std::path::Path;
-use std::process::Command;
 
 use rand::{Rng, SeedableRng};
 use vesica::analysis::{analyze, Report, RunInfo};
@@ -266,7 +265,7 @@ fn anneal(dir: &Path) -> std::path::PathBuf {
     let scene = dir.join("ico.toml");
     std::fs::write(&scene, SCENE).unwrap();
     let out = dir.join("ico.h5");
-    let run = Command::new(env!("CARGO_BIN_EXE_vesica"))
+    let run = crate::common::command(env!("CARGO_BIN_EXE_vesica"))
         .arg("run")
         .arg(&scene)
         .arg("-o")

@@ -5,13 +5,10 @@
 //! types, defect flags, distances, frame steps. Then the refusals: bad files, bad
 //! indices, existing outputs, unwritable places, and a failure midway leaving nothing.
 
-mod common;
-
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-use common::{run_ok, write_scene};
+use crate::common::{run_ok, write_scene};
 use vesica::io::export::{export, Format};
 
 /// N = 132 (p = 3, q = 1), two types 0.9/0.1, two tempering slots, frames at
@@ -667,7 +664,7 @@ fn read_ply(file: &Path) -> Parsed {
 // Optional outside readers: python3's XML parser, meshio (checked when present)
 
 fn python_has(module: &str) -> bool {
-    Command::new("python3")
+    crate::common::command("python3")
         .args(["-c", &format!("import {module}")])
         .output()
         .is_ok_and(|o| o.status.success())
@@ -679,7 +676,7 @@ fn python_xml_check(files: &[PathBuf]) {
         println!("notice: python3 not available: skipped the xml.etree check");
         return;
     }
-    let out = Command::new("python3")
+    let out = crate::common::command("python3")
         .args([
             "-c",
             "import sys, xml.etree.ElementTree as ET\nfor p in sys.argv[1:]: ET.parse(p)",
@@ -710,7 +707,7 @@ fn meshio_check(file: &Path, t: &Truth, c: &Conf) {
         print(json.dumps({'points': m.points.tolist(), \
         'triangles': m.cells_dict['triangle'].tolist(), \
         'data': {k: v.ravel().tolist() for k, v in m.point_data.items()}}))";
-    let out = Command::new("python3")
+    let out = crate::common::command("python3")
         .args(["-c", script])
         .arg(file)
         .output()
@@ -1530,7 +1527,7 @@ fn xdmf_of_a_file_being_written_names_only_complete_frames() {
 #[test]
 fn paraview_reads_the_xdmf_description() {
     let _serial = serial();
-    let have = Command::new("pvpython")
+    let have = crate::common::command("pvpython")
         .arg("--version")
         .output()
         .is_ok_and(|o| o.status.success());
@@ -1544,7 +1541,7 @@ fn paraview_reads_the_xdmf_description() {
     let xdmf = dir.path().join("run.xdmf");
     vesica::io::xdmf::write_xdmf(&h5, &xdmf).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("python/tests/pv_dump_xdmf.py");
-    let o = Command::new("pvpython")
+    let o = crate::common::command("pvpython")
         .args(["--force-offscreen-rendering"])
         .arg(&script)
         .arg(&xdmf)

@@ -1,13 +1,10 @@
 //! Watching a run: with `output.swmr = true` h5py reads the file while it grows, and the
 //! finished file holds the same datasets as a normal run; an interrupted SWMR run resumes.
 
-mod common;
-
-use std::process::Command;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use common::*;
+use crate::common::*;
 
 /// The tests run one at a time: a child spawned by one test would inherit HDF5 files
 /// (and their locks) that the other has open in this process.
@@ -59,7 +56,7 @@ fn h5py_reads_a_swmr_run_while_it_grows_and_the_result_is_unchanged() {
     let scene = write_scene(dir.path(), "w.toml", WATCHED);
     let out = dir.path().join("w.h5");
     let mut child = spawn_run(&scene, &out, Duration::from_millis(200));
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .args(["-c", READER, out.to_str().unwrap()])
         .output()
         .unwrap();

@@ -3,11 +3,9 @@
 //! missing Python module (pandas, nbclient, ipykernel: scripts/setup.sh installs them)
 //! is a failure.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -22,7 +20,7 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 fn have_python() -> bool {
-    match Command::new("python3").arg("--version").output() {
+    match crate::common::command("python3").arg("--version").output() {
         Ok(o) if o.status.success() => true,
         _ => {
             eprintln!(
@@ -35,7 +33,7 @@ fn have_python() -> bool {
 
 /// python3 with the tree's package first on the path (not an installed, maybe older, copy).
 fn python(args: &[&str]) -> Output {
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .args(args)
         .current_dir(ROOT)
         .env("PYTHONPATH", Path::new(ROOT).join("python"))
@@ -250,7 +248,7 @@ fn package_reads_a_live_swmr_run() {
     let scene = write_scene(dir.path(), "w.toml", WATCHED);
     let out = dir.path().join("w.h5");
     let mut child = spawn_run(&scene, &out, Duration::from_millis(200));
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .args(["-c", LIVE, out.to_str().unwrap()])
         .env("PYTHONPATH", Path::new(ROOT).join("python"))
         .output()

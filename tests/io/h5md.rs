@@ -4,11 +4,8 @@
 //! h5py (and MDAnalysis where installed). The Python part is skipped, with a message,
 //! only when python3 is missing.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::Path;
-use std::process::Command;
 use std::sync::Mutex;
 
 use vesica::io::h5md::{add_h5md_view, remove_h5md_view, H5MD_GROUPS};
@@ -121,7 +118,7 @@ fn assert_same_datasets_list(a: &[(String, Vec<u8>)], b: &[(String, Vec<u8>)]) {
 #[test]
 fn the_view_follows_the_h5md_rules_and_mdanalysis_reads_it() {
     let _serial = serial();
-    if !Command::new("python3")
+    if !crate::common::command("python3")
         .arg("--version")
         .output()
         .is_ok_and(|o| o.status.success())
@@ -135,7 +132,7 @@ fn the_view_follows_the_h5md_rules_and_mdanalysis_reads_it() {
         let f = hdf5::File::open_rw(&h5).unwrap();
         add_h5md_view(&f, None).unwrap();
     }
-    let o = Command::new("python3")
+    let o = crate::common::command("python3")
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("python/tests/check_h5md.py"))
         .arg(&h5)
         .output()
