@@ -7,7 +7,10 @@
 //!
 //! [`write_atomically`] for files written through `std::fs::File`; [`TempFile`] (with
 //! [`TempFile::persist`]) or [`replace_with`] for files a library must create by path
-//! (HDF5); [`Staged`] for several files that appear together or not at all.
+//! (HDF5); [`Staged`] for several files that appear together or not at all;
+//! [`write_atomically_fixed`] for a file that only the holder of its output's lock
+//! writes (the checkpoint), through the one known temporary name [`fixed_temp_beside`],
+//! so that the next holder can remove what a killed writer left.
 
 use std::ffi::OsString;
 use std::fs::File;
@@ -27,6 +30,15 @@ pub fn temp_beside(path: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The one temporary name of a file with a single writer: `PATH.tmp`. Only the holder
+/// of the output's lock may write through it ([`write_atomically_fixed`]); a temporary
+/// left there by a killed writer is the next holder's to remove or overwrite.
+pub fn fixed_temp_beside(path: &Path) -> PathBuf {
+    let mut s: OsString = path.as_os_str().to_owned();
+    s.push(".tmp");
+    PathBuf::from(s)
+}
+
 /// A temporary file that is removed when dropped, unless [`TempFile::persist`] moved
 /// it onto its target.
 #[derive(Debug)]
@@ -40,6 +52,14 @@ impl TempFile {
     pub fn beside(target: &Path) -> TempFile {
         TempFile {
             path: temp_beside(target),
+            armed: true,
+        }
+    }
+
+    /// A guard for the fixed temporary name of `target` ([`fixed_temp_beside`]).
+    pub fn fixed_beside(target: &Path) -> TempFile {
+        TempFile {
+            path: fixed_temp_beside(target),
             armed: true,
         }
     }
@@ -96,10 +116,32 @@ pub fn write_atomically(
     f: impl FnOnce(&mut File) -> io::Result<()>,
 ) -> io::Result<()> {
     let tmp = TempFile::beside(path);
-    let mut file = File::options()
+    let file = File::options()
         .write(true)
         .create_new(true)
         .open(tmp.path())?;
+    write_then_persist(tmp, file, path, f)
+}
+
+/// [`write_atomically`] through the fixed temporary name `PATH.tmp` (truncated if a
+/// killed writer left one), for a file that only the holder of its output's lock
+/// writes: the checkpoint. If `f` or any step fails, `path` is as it was and `PATH.tmp`
+/// is gone.
+pub fn write_atomically_fixed(
+    path: &Path,
+    f: impl FnOnce(&mut File) -> io::Result<()>,
+) -> io::Result<()> {
+    let tmp = TempFile::fixed_beside(path);
+    let file = File::create(tmp.path())?;
+    write_then_persist(tmp, file, path, f)
+}
+
+fn write_then_persist(
+    tmp: TempFile,
+    mut file: File,
+    path: &Path,
+    f: impl FnOnce(&mut File) -> io::Result<()>,
+) -> io::Result<()> {
     f(&mut file)?;
     file.sync_all()?;
     drop(file);
@@ -195,6 +237,29 @@ mod tests {
         assert!(write_atomically(&dir, |f| f.write_all(b"new")).is_err());
         assert_eq!(names(d.path()), ["a.csv", "sub"]);
         assert_eq!(names(&dir), ["x"]);
+    }
+
+    #[test]
+    fn the_fixed_temporary_replaces_a_stale_one_and_never_stays() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("run.h5.checkpoint");
+        assert_eq!(
+            fixed_temp_beside(&p),
+            d.path().join("run.h5.checkpoint.tmp")
+        );
+        // What a killed writer left, longer than the new content: truncated, renamed.
+        std::fs::write(fixed_temp_beside(&p), b"stale and long").unwrap();
+        write_atomically_fixed(&p, |f| f.write_all(b"new")).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"new");
+        assert_eq!(names(d.path()), ["run.h5.checkpoint"]);
+        let e = write_atomically_fixed(&p, |f| {
+            f.write_all(b"half")?;
+            Err(io::Error::other("disk full"))
+        })
+        .unwrap_err();
+        assert_eq!(e.to_string(), "disk full");
+        assert_eq!(std::fs::read(&p).unwrap(), b"new");
+        assert_eq!(names(d.path()), ["run.h5.checkpoint"]);
     }
 
     #[test]

@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use super::atomic;
 use crate::error::InputError;
 use crate::mc::{ChainState, MoveStats};
 use crate::sampler::EngineState;
@@ -88,11 +89,10 @@ pub fn path_for(output: &Path, scene_choice: Option<&str>) -> PathBuf {
     }
 }
 
-/// The temporary file a checkpoint is written to before its rename.
+/// The temporary file a checkpoint is written to before its rename: the fixed name of
+/// [`atomic::fixed_temp_beside`], since only the holder of the output's lock writes it.
 pub fn tmp_path(path: &Path) -> PathBuf {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    PathBuf::from(tmp)
+    atomic::fixed_temp_beside(path)
 }
 
 /// Removes a temporary checkpoint left by a killed writer (call with the output's lock
@@ -122,28 +122,12 @@ pub fn encode(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
     Ok(out)
 }
 
-/// Writes `cp` to `path` atomically: `path.tmp`, fsync, rename, fsync of the directory.
-/// On failure the temporary file is removed and `path` is as it was.
+/// Writes `cp` to `path` atomically, through [`tmp_path`] (see
+/// [`atomic::write_atomically_fixed`]). On failure the temporary file is removed and
+/// `path` is as it was.
 pub fn write_atomic(path: &Path, cp: &Checkpoint) -> std::io::Result<()> {
     let bytes = encode(cp).map_err(std::io::Error::other)?;
-    let tmp = tmp_path(path);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(&bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if let Ok(d) = std::fs::File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-    Ok(())
+    atomic::write_atomically_fixed(path, |f| f.write_all(&bytes))
 }
 
 /// Reads and checks a checkpoint file: its checksum, format and version. Every failure
