@@ -10,9 +10,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::InputError;
+use crate::io::reader::Configuration;
 use crate::io::writer::RunInfo;
 use crate::mc::{HmcParams, VesicleChain};
-use crate::mesh::{Mesh, Vec3};
+use crate::mesh::Mesh;
 use crate::model::material::series;
 use crate::model::{
     Absent, Bend, Critical, LineTension, Material, Model, Pressure, SeungNelson, Term, Typed,
@@ -243,12 +244,9 @@ pub fn hmc_params(scene: &Scene) -> Option<HmcParams> {
     })
 }
 
-/// A starting configuration taken from an earlier run (`[initial] from = "old.h5"`).
-#[derive(Debug, Clone)]
-pub struct Initial {
-    pub x: Vec<Vec3>,
-    pub types: Vec<u8>,
-}
+/// A starting configuration taken from an earlier run (`[initial] from = "old.h5"`):
+/// the stored configuration of its slot, checked against this scene.
+pub type Initial = Configuration;
 
 /// Reads `[initial]`: the final state of a slot of an earlier, complete run, which must
 /// have the same mesh and the same number of vertices of each type.
@@ -261,8 +259,9 @@ pub fn load_initial(
         return Ok(None);
     };
     let here = |m: String| InputError::at(&loaded.path, "initial.from", m);
-    let (x, t) = crate::io::reader::read_slot(std::path::Path::new(&spec.from), spec.slot)
+    let stored = crate::io::reader::read_slot(std::path::Path::new(&spec.from), spec.slot)
         .map_err(|e| here(e.0))?;
+    let (x, t) = (&stored.x, &stored.types);
     if x.len() != mesh.n_vertices() {
         return Err(here(format!(
             "{} has {} vertices; this scene's mesh has {}",
@@ -286,7 +285,7 @@ pub fn load_initial(
             spec.from
         )));
     }
-    Ok(Some(Initial { x, types: t }))
+    Ok(Some(stored))
 }
 
 /// The chains of a fresh run: replica r draws its type placement and its moves from

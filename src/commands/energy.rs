@@ -5,12 +5,12 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use crate::error::{InputError, RunError};
-use crate::io::reader::{Stored, VesicaFile};
+use crate::io::reader::{Configuration, Stored, VesicaFile};
 use crate::model::{Material, Model, Term, TERM_NAMES};
 use crate::setup::{resolve_types, with_model, WithModel};
 use crate::state::Shell;
 
-struct Recompute<'a>(&'a [(Vec<crate::mesh::Vec3>, Vec<u8>)]);
+struct Recompute<'a>(&'a [Configuration]);
 
 impl WithModel for Recompute<'_> {
     type Output = Vec<[f64; 5]>;
@@ -20,8 +20,8 @@ impl WithModel for Recompute<'_> {
     ) -> Self::Output {
         self.0
             .iter()
-            .map(|(x, t)| {
-                let e = model.energies(&Shell::new(&model.mesh, x.clone(), t.clone()));
+            .map(|c| {
+                let e = model.energies(&Shell::new(&model.mesh, c.x.clone(), c.types.clone()));
                 let v = e.values();
                 [v[0], v[1], v[2], v[3], e.total()]
             })

@@ -19,7 +19,8 @@ fn bad(file: &Path, msg: impl fmt::Display) -> InputError {
 /// and, with `write`, stores the report under `/analysis/slot<slot>` (replacing an
 /// earlier analysis of that slot).
 pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, InputError> {
-    let (x, types) = crate::io::reader::read_slot(path, slot)?;
+    let stored = crate::io::reader::read_slot(path, slot)?;
+    let (x, types) = (stored.x, stored.types);
     let (info, p, q) = {
         let f = crate::io::reader::VesicaFile::open(path)?.file;
         let int = |name: &str| -> Result<i64, InputError> {

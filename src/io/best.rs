@@ -8,7 +8,10 @@ use crate::minimize::QuenchReport;
 use crate::model::{Energies, TERM_NAMES};
 use crate::sampler::StepRecord;
 
-/// The best configuration seen at a sample (energies are fresh recomputations).
+/// The best configuration seen at a sample (energies are fresh recomputations). Its own
+/// type, not a [`crate::io::reader::Configuration`]: it is serialised into the
+/// checkpoint, with positions as `[f64; 3]` as in `mc::ChainState` (nalgebra's vectors
+/// have no serde form in this build), and carries where and when it was seen.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Best {
     /// The sweep at which it was seen.

@@ -22,11 +22,22 @@ pub struct VesicaFile {
     pub scene_text: String,
 }
 
+/// One slot's configuration as a file stores it: a position per vertex and a type per
+/// vertex. The working form is [`crate::state::Shell`], which adds the triangle normals
+/// that moves keep cached; those need the mesh, so whoever simulates or measures a
+/// stored configuration builds its `Shell` (`Shell::new`, the same normals to the bit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Configuration {
+    pub x: Vec<Vec3>,
+    pub types: Vec<u8>,
+}
+
 /// The final state of a run as stored.
 pub struct Stored {
     pub scene: Scene,
     pub mesh: Arc<Mesh>,
-    pub shells: Vec<(Vec<Vec3>, Vec<u8>)>,
+    /// One per slot.
+    pub shells: Vec<Configuration>,
     pub energy: Vec<(String, Vec<f64>)>,
 }
 
@@ -122,7 +133,10 @@ impl VesicaFile {
         }
         let r = t.len() / n;
         let shells = (0..r)
-            .map(|s| (slot_positions(&x, n, s), t[s * n..(s + 1) * n].to_vec()))
+            .map(|s| Configuration {
+                x: slot_positions(&x, n, s),
+                types: t[s * n..(s + 1) * n].to_vec(),
+            })
             .collect();
         let mut energy = Vec::new();
         for name in TERM_NAMES.iter().chain(std::iter::once(&"total")) {
@@ -140,7 +154,7 @@ impl VesicaFile {
     }
 
     /// One slot of the final state: positions and types.
-    pub fn read_slot(&self, slot: usize) -> Result<(Vec<Vec3>, Vec<u8>), InputError> {
+    pub fn read_slot(&self, slot: usize) -> Result<Configuration, InputError> {
         self.require_complete()?;
         let shape = self.dataset("final/positions")?.shape();
         if shape.len() != 3 || shape[2] != 3 || slot >= shape[0] {
@@ -158,10 +172,10 @@ impl VesicaFile {
                 "final/types does not match final/positions",
             ));
         }
-        Ok((
-            slot_positions(&x, n, slot),
-            t[slot * n..(slot + 1) * n].to_vec(),
-        ))
+        Ok(Configuration {
+            x: slot_positions(&x, n, slot),
+            types: t[slot * n..(slot + 1) * n].to_vec(),
+        })
     }
 }
 
@@ -180,6 +194,6 @@ pub fn read_final(file: &Path) -> Result<Stored, InputError> {
 }
 
 /// One slot of the final state of a complete run: positions and types.
-pub fn read_slot(file: &Path, slot: usize) -> Result<(Vec<Vec3>, Vec<u8>), InputError> {
+pub fn read_slot(file: &Path, slot: usize) -> Result<Configuration, InputError> {
     VesicaFile::open(file)?.read_slot(slot)
 }

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::common::*;
-use vesica::io::reader::{Stored, VesicaFile};
+use vesica::io::reader::{Configuration, Stored, VesicaFile};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::scene::Scene;
 
@@ -383,7 +383,10 @@ fn totals(scene: &Scene, file: &Path, shells: Vec<(Vec<Vec3>, Vec<u8>)>) -> Vec<
     let stored = Stored {
         scene,
         mesh,
-        shells,
+        shells: shells
+            .into_iter()
+            .map(|(x, types)| Configuration { x, types })
+            .collect(),
         energy: vec![],
     };
     vesica::commands::recompute(&stored, file)

@@ -22,7 +22,9 @@ pub(super) struct Source {
     pub(super) defect: Vec<u8>,
 }
 
-/// One configuration of one slot: 3N coordinates, N types, the sweep count.
+/// One configuration of one slot: 3N coordinates, N types, the sweep count. Flat as
+/// stored, not a [`crate::io::reader::Configuration`]: it is read by hyperslab from
+/// /frames or /final, checked finite, and written out as these same numbers.
 pub(super) struct Config {
     pub(super) positions: Vec<f64>,
     pub(super) types: Vec<u8>,

@@ -37,6 +37,7 @@ impl RunInfo {
     }
 }
 
+/// One row of /samples: a value per slot of every series.
 pub struct Sample {
     pub step: u64,
     pub temperature: Vec<f64>,
@@ -49,6 +50,10 @@ pub struct Sample {
     pub replica: Vec<i32>,
 }
 
+/// One row of /frames: the configuration of every slot. Not one
+/// [`crate::io::reader::Configuration`] per slot: the driver copies the chains straight
+/// into the (R, N, 3) and (R, N) layout of the datasets, and the writer thread pushes
+/// each as one row, with no second copy.
 pub struct Frame {
     pub step: u64,
     /// (R, N, 3) flattened.
@@ -57,9 +62,13 @@ pub struct Frame {
     pub types: Vec<u8>,
 }
 
+/// The records written once at the end. The configurations are flat in the layout of
+/// /final/positions and /final/types, for the reason given at [`Frame`].
 pub struct Final {
     pub step: u64,
+    /// (R, N, 3) flattened.
     pub positions: Vec<f64>,
+    /// (R, N) flattened.
     pub types: Vec<u8>,
     pub temperature: Vec<f64>,
     pub energies: Vec<Energies>,
