@@ -4,18 +4,16 @@
 //! datasets on 1 and 2 threads, and writes `/best` and `/population` that agree with a
 //! recomputation from the stored configurations.
 
-mod common;
-
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use common::*;
-use vesica::io::reader::{Stored, VesicaFile};
+use crate::common::*;
+use vesica::io::reader::{Configuration, Stored, VesicaFile};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::scene::Scene;
 
-/// One test at a time (see tests/resume.rs: children inherit open HDF5 files).
+/// One test at a time (see tests/io/resume.rs: children inherit open HDF5 files).
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
@@ -385,7 +383,10 @@ fn totals(scene: &Scene, file: &Path, shells: Vec<(Vec<Vec3>, Vec<u8>)>) -> Vec<
     let stored = Stored {
         scene,
         mesh,
-        shells,
+        shells: shells
+            .into_iter()
+            .map(|(x, types)| Configuration { x, types })
+            .collect(),
         energy: vec![],
     };
     vesica::commands::recompute(&stored, file)
