@@ -834,7 +834,7 @@ fn max_hours_stops_a_sweep_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
         out.to_str().unwrap(),
     );
     let run = |args: &[&str]| {
-        let r = common::vesica().args(args).output().unwrap();
+        let r = crate::common::vesica().args(args).output().unwrap();
         (
             r.status.code(),
             String::from_utf8_lossy(&r.stderr).into_owned(),
@@ -879,7 +879,7 @@ fn max_hours_stops_a_sweep_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
     assert!(jobs > 4, "{jobs} jobs");
     for i in 0..4 {
         let name = format!("point_00{i}.h5");
-        common::assert_same_datasets(&whole.join(&name), &out.join(&name), &name);
+        crate::common::assert_same_datasets(&whole.join(&name), &out.join(&name), &name);
     }
     let strip = |p: &Path| {
         let (h, rows) = csv_rows(p);
