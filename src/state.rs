@@ -3,6 +3,9 @@
 
 use crate::mesh::{Mesh, Vec3};
 
+/// The working form of a configuration, for the move loop (the normals cached); what a
+/// file or checkpoint stores is `io::reader::Configuration` or `mc::ChainState`, from
+/// which a `Shell` is rebuilt bit for bit by `Shell::new`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Shell {
     pub x: Vec<Vec3>,

@@ -521,7 +521,10 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
 }
 
 /// Everything of a chain that a checkpoint must keep to continue it exactly (the member
-/// lists of the swapper included: their order decides which pair a draw picks).
+/// lists of the swapper included: their order decides which pair a draw picks). Its
+/// own type, not a `Shell`: it is the serialised form (flat positions, no cached
+/// normals, which `from_state` recomputes bit for bit), with the chain's RNG, energies
+/// and counters beside the configuration.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ChainState {
     pub x: Vec<[f64; 3]>,
