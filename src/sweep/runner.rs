@@ -183,13 +183,13 @@ pub fn run_sweep_with(
         .filter(|(_, e)| matches!(e, RunError::TimeLimit { .. }))
         .count();
     let waiting = queue.len() - results_len;
-    if let (Some(hours), true) = (max_hours, stopped + waiting > 0) {
-        let complete = plans.len() - queue.len() + queue.len() - waiting - errors.len();
+    if let Some(hours) = max_hours.filter(|_| stopped + waiting > 0) {
         return Err(RunError::SweepTimeLimit {
             dir: dir.to_path_buf(),
             hours,
             points: plans.len(),
-            complete,
+            // Skipped, plus started and not failed or stopped.
+            complete: plans.len() - waiting - errors.len(),
             stopped,
             waiting,
             failed: errors.len() - stopped,
