@@ -1,7 +1,6 @@
-//! The static/dynamic boundary. Below it, the engine and its chains are monomorphised
-//! for the scene's energy terms (the move loop dispatches statically); above it, the
-//! driver is compiled once and calls the ensemble through `dyn Ensemble`, once per block
-//! of sweeps, never per move.
+//! A run's replicas under their engine, as the driver sees them (`dyn Ensemble`, called
+//! once per block of sweeps). Compiled once: the replicas below it are the only part
+//! monomorphised for the scene's energy terms (src/driver/replica.rs).
 //!
 //! Engines: `Tempering` (a ladder of slots with exchanges; with a parameter ladder each
 //! slot also has its own Hamiltonian; independent restarts are the same engine without
@@ -12,18 +11,19 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use super::quench::QuenchWatch;
+use super::replica::{Configurations, MakeReplicas, Replica};
 use crate::io::best::{Best, PopulationRecord};
 use crate::io::writer::Frame;
-use crate::mc::{ChainState, MoveStats, VesicleChain};
-use crate::mesh::{Mesh, Vec3};
-use crate::minimize::{self, QuenchOptions, QuenchReport};
-use crate::model::{Energies, Material, Model, Parameter, Term};
+use crate::mc::{ChainState, MoveStats};
+use crate::mesh::Mesh;
+use crate::minimize::{QuenchOptions, QuenchReport};
+use crate::model::Energies;
 use crate::sampler::{
     EngineState, ExchangeStats, Population, PopulationOptions, PopulationState, Resampling,
     TemperaturePlan, Tempering,
 };
-use crate::scene::{self, LadderKey, SamplerKind, Scene};
-use crate::setup::{make_chains, stream, with_model, Initial, TypeInfo, WithModel};
+use crate::scene::{self, SamplerKind, Scene};
+use crate::setup::{stream, with_model, Initial, TypeInfo};
 use crate::state::Shell;
 
 /// One slot's measurement at a sample: the fresh energy, the running energy's drift
@@ -96,13 +96,10 @@ pub trait Ensemble: Send {
     fn plan_sweep(&self, sweep: u64) -> u64;
 }
 
-type Chain<M, B, L, P> = VesicleChain<M, B, L, P>;
-type SharedModel<M, B, L, P> = Arc<Model<M, B, L, P>>;
-
-enum Engine<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
-    Tempering(Tempering<Chain<M, B, L, P>>),
+enum Engine {
+    Tempering(Tempering<Box<dyn Replica>>),
     Population {
-        pop: Population<Chain<M, B, L, P>>,
+        pop: Population<Box<dyn Replica>>,
         /// Sweeps per temperature step.
         every: u64,
         /// The slot structure of a population: identity, every base temperature 1.
@@ -111,24 +108,32 @@ enum Engine<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
     },
 }
 
-struct VesicleEnsemble<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
-    /// The Hamiltonian of each slot (one shared model unless a parameter ladder).
-    models: Vec<Arc<Model<M, B, L, P>>>,
+struct VesicleEnsemble {
+    n_vertices: usize,
+    term_names: Vec<&'static str>,
+    /// Each slot has its own Hamiltonian (a parameter ladder).
     hamiltonian_ladder: bool,
     targets: usize,
-    engine: Engine<M, B, L, P>,
+    engine: Engine,
 }
 
-impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleEnsemble<M, B, L, P> {
-    fn chains(&self) -> &[Chain<M, B, L, P>] {
+impl VesicleEnsemble {
+    fn chains(&self) -> &[Box<dyn Replica>] {
         match &self.engine {
             Engine::Tempering(t) => &t.chains,
             Engine::Population { pop, .. } => &pop.chains,
         }
     }
 
-    fn chain_in(&self, slot: usize) -> &Chain<M, B, L, P> {
-        &self.chains()[self.replica_in_slot()[slot]]
+    fn chains_mut(&mut self) -> &mut [Box<dyn Replica>] {
+        match &mut self.engine {
+            Engine::Tempering(t) => &mut t.chains,
+            Engine::Population { pop, .. } => &mut pop.chains,
+        }
+    }
+
+    fn chain_in(&self, slot: usize) -> &dyn Replica {
+        &*self.chains()[self.replica_in_slot()[slot]]
     }
 
     /// After an exchange of a Hamiltonian ladder: every replica runs its new slot's model
@@ -138,11 +143,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleEnsemble<M, B, L, P
             return;
         };
         for (r, chain) in t.chains.iter_mut().enumerate() {
-            let m = &self.models[t.slot_of_replica[r]];
-            if !Arc::ptr_eq(&chain.model, m) {
-                chain.model = m.clone();
-                chain.energy = m.energies(&chain.shell);
-            }
+            chain.follow_slot(t.slot_of_replica[r]);
         }
     }
 }
@@ -170,17 +171,17 @@ fn beta_times(beta: f64, de: f64) -> f64 {
     }
 }
 
-impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemble<M, B, L, P> {
+impl Ensemble for VesicleEnsemble {
     fn slots(&self) -> usize {
         self.chains().len()
     }
 
     fn n_vertices(&self) -> usize {
-        self.models[0].mesh.n_vertices()
+        self.n_vertices
     }
 
     fn term_names(&self) -> Vec<&'static str> {
-        self.models[0].term_names()
+        self.term_names.clone()
     }
 
     fn run_block(&mut self, first: u64, count: u64, plan: &TemperaturePlan) {
@@ -205,7 +206,6 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
             t.exchange(temperatures);
             return;
         }
-        let models = &self.models;
         // Each replica's energy under its own slot's Hamiltonian is its running energy
         // (within rounding of a fresh one: computing it fresh too would double the cost
         // of an exchange round, about 0.24 sweeps per evaluation at N = 6042); the
@@ -214,8 +214,8 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
             let (ca, cb) = (&chains[a], &chains[b]);
             hamiltonian_log_ratio(
                 (temperatures[s], temperatures[s + 1]),
-                (ca.energy.total(), models[s].energies(&cb.shell).total()),
-                (models[s + 1].energies(&ca.shell).total(), cb.energy.total()),
+                (ca.energy(), cb.energy_in_slot(s)),
+                (ca.energy_in_slot(s + 1), cb.energy()),
             )
         });
         self.follow_slots();
@@ -260,10 +260,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
 
     fn read_slots(&mut self) -> Vec<SlotReading> {
         let order = self.replica_in_slot().to_vec();
-        let chains: &mut [Chain<M, B, L, P>] = match &mut self.engine {
-            Engine::Tempering(t) => &mut t.chains,
-            Engine::Population { pop, .. } => &mut pop.chains,
-        };
+        let chains = self.chains_mut();
         order
             .into_iter()
             .map(|replica| {
@@ -273,7 +270,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
                     replica,
                     energy,
                     drift,
-                    stats: chain.stats,
+                    stats: chain.stats(),
                 }
             })
             .collect()
@@ -284,7 +281,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
         let mut positions = Vec::with_capacity(r * n * 3);
         let mut types = Vec::with_capacity(r * n);
         for slot in 0..r {
-            let sh = &self.chain_in(slot).shell;
+            let sh = self.chain_in(slot).shell();
             positions.extend(sh.x.iter().flat_map(|v| [v.x, v.y, v.z]));
             types.extend_from_slice(&sh.types);
         }
@@ -301,15 +298,14 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
             step,
             slot,
             replica: self.replica_in_slot()[slot],
-            energy: c.model.energies(&c.shell),
-            x: c.shell.x.iter().map(|v| [v.x, v.y, v.z]).collect(),
-            types: c.shell.types.clone(),
+            energy: c.fresh_energies(),
+            x: c.shell().x.iter().map(|v| [v.x, v.y, v.z]).collect(),
+            types: c.shell().types.clone(),
         }
     }
 
     fn diagnose_non_finite(&self, slot: usize) -> Option<(&'static str, usize)> {
-        let c = self.chain_in(slot);
-        c.model.diagnose_non_finite(&c.shell)
+        self.chain_in(slot).diagnose_non_finite()
     }
 
     fn state(&self) -> EnsembleState {
@@ -332,28 +328,22 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
 
     fn quench(&mut self, opts: &QuenchOptions, watch: &QuenchWatch) -> Option<Vec<QuenchReport>> {
         let order = self.replica_in_slot().to_vec();
-        let chains: &mut [Chain<M, B, L, P>] = match &mut self.engine {
-            Engine::Tempering(t) => &mut t.chains,
-            Engine::Population { pop, .. } => &mut pop.chains,
-        };
-        let mut work: Vec<(SharedModel<M, B, L, P>, Shell)> = order
-            .iter()
-            .map(|&rep| (chains[rep].model.clone(), chains[rep].shell.clone()))
-            .collect();
+        let chains = self.chains_mut();
         // Each slot's quench is deterministic on its own: the order they run in, and
         // the thread count, change nothing.
-        let reports: Option<Vec<QuenchReport>> = work
-            .par_iter_mut()
+        let quenched: Option<Vec<(QuenchReport, Shell)>> = order
+            .par_iter()
             .enumerate()
-            .map(|(job, (model, sh))| {
-                let r = minimize::quench_watched(model, sh, opts, |k, f| watch.observe(job, k, f));
-                watch.finished(job, r.as_ref());
+            .map(|(job, &rep)| {
+                let r = chains[rep].quenched(opts, &mut |k, f| watch.observe(job, k, f));
+                watch.finished(job, r.as_ref().map(|(report, _)| report));
                 r
             })
             .collect();
-        let reports = reports?;
-        for (&rep, (_, sh)) in order.iter().zip(work) {
-            chains[rep].shell = sh;
+        let mut reports = Vec::with_capacity(order.len());
+        for (&rep, (report, sh)) in order.iter().zip(quenched?) {
+            chains[rep].set_shell(sh);
+            reports.push(report);
         }
         Some(reports)
     }
@@ -365,35 +355,32 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Ensemble for VesicleEnsemb
         watch: &QuenchWatch,
         job: usize,
     ) -> Option<(QuenchReport, Vec<[f64; 3]>)> {
-        let model = &self.models[0];
-        let x = best.x.iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect();
-        let mut shell = Shell::new(&model.mesh, x, best.types.clone());
-        let report =
-            minimize::quench_watched(model, &mut shell, opts, |k, f| watch.observe(job, k, f));
-        watch.finished(job, report.as_ref());
-        Some((report?, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect()))
+        let r =
+            self.chains()[0].quench_in_slot(0, &best.x, best.types.clone(), opts, &mut |k, f| {
+                watch.observe(job, k, f)
+            });
+        watch.finished(job, r.as_ref().map(|(report, _)| report));
+        let (report, shell) = r?;
+        Some((report, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect()))
     }
 
     fn energies(&self) -> Vec<Energies> {
         (0..self.slots())
-            .map(|slot| {
-                let c = self.chain_in(slot);
-                c.model.energies(&c.shell)
-            })
+            .map(|slot| self.chain_in(slot).fresh_energies())
             .collect()
     }
 
     fn moves(&self) -> u64 {
         self.chains()
             .iter()
-            .map(|c| c.stats.displacement.tried)
+            .map(|c| c.stats().displacement.tried)
             .sum()
     }
 
     fn acceptance(&self) -> Vec<f64> {
         self.chains()
             .iter()
-            .map(|c| c.stats.displacement.rate())
+            .map(|c| c.stats().displacement.rate())
             .collect()
     }
 
@@ -453,138 +440,96 @@ pub enum Start<'a> {
     },
 }
 
-struct Build<'a> {
-    scene: &'a Scene,
-    types: &'a [TypeInfo],
-    start: Start<'a>,
+/// What the engine starts from, besides the replicas.
+enum EngineStart {
+    Fresh {
+        ladder: Vec<f64>,
+    },
+    Resume {
+        engine: Box<EngineState>,
+        population: Option<Box<PopulationState>>,
+    },
 }
 
-fn parameter_of(key: LadderKey) -> Parameter {
-    match key {
-        LadderKey::LineTension => Parameter::LineTension,
-        LadderKey::ThetaC => Parameter::CriticalAngleDeg,
-    }
-}
-
-impl WithModel for Build<'_> {
-    type Output = Box<dyn Ensemble>;
-
-    fn call<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
-        self,
-        model: Model<M, B, L, P>,
-    ) -> Box<dyn Ensemble> {
-        let sp = &self.scene.sampler;
-        let model = Arc::new(model);
-        let r = sp.replicas;
-        let models: Vec<Arc<Model<M, B, L, P>>> = match &sp.parameter_ladder {
-            Some(l) => l
-                .values
-                .iter()
-                .enumerate()
-                .map(|(s, &v)| {
-                    if s == 0 {
-                        return model.clone();
-                    }
-                    Arc::new(
-                        model
-                            .with_parameter(parameter_of(l.key), v)
-                            .expect("validated: the ladder's term is present"),
-                    )
-                })
-                .collect(),
-            None => vec![model.clone(); r],
-        };
-        let targets = match sp.kind {
-            SamplerKind::Tempering => 1,
-            SamplerKind::Anneal | SamplerKind::Population => r,
-        };
-        let population = |pop: Population<Chain<M, B, L, P>>| Engine::Population {
-            pop,
-            every: sp.population.clone().unwrap_or_default().every,
-            identity: (0..r).collect(),
-            ones: vec![1.0; r],
-        };
-        let engine = match (self.start, sp.kind) {
-            (Start::Fresh { initial, .. }, SamplerKind::Population) => {
-                let chains = make_chains(self.scene, &model, self.types, r, initial);
-                let spec = sp.population.clone().unwrap_or_default();
-                let opts = PopulationOptions {
-                    ess_fraction: spec.ess_fraction,
-                    resampling: match spec.resampling {
-                        scene::Resampling::Systematic => Resampling::Systematic,
-                        scene::Resampling::Nearest => Resampling::Nearest,
-                    },
-                };
-                let rng = stream(self.scene.seed, 0);
-                population(Population::new(chains, rng, opts, self.scene.seed))
-            }
-            (Start::Fresh { ladder, initial }, _) => {
-                let mut chains = make_chains(self.scene, &model, self.types, ladder.len(), initial);
-                for (s, c) in chains.iter_mut().enumerate() {
-                    if !Arc::ptr_eq(&c.model, &models[s]) {
-                        c.model = models[s].clone();
-                        c.energy = models[s].energies(&c.shell);
-                    }
-                }
-                Engine::Tempering(Tempering::new(chains, ladder, stream(self.scene.seed, 0)))
-            }
-            (
-                Start::Resume {
-                    chains,
-                    population: Some(st),
-                    ..
-                },
-                _,
-            ) => {
-                let chains = chains
-                    .into_iter()
-                    .map(|c| VesicleChain::from_state(model.clone(), c))
-                    .collect();
-                population(Population::from_state(chains, *st))
-            }
-            (
-                Start::Resume {
-                    chains,
-                    engine,
-                    population: None,
-                },
-                _,
-            ) => {
-                let chains = chains
-                    .into_iter()
-                    .enumerate()
-                    .map(|(rep, c)| {
-                        let slot = engine.slot_of_replica[rep];
-                        VesicleChain::from_state(models[slot].clone(), c)
-                    })
-                    .collect();
-                Engine::Tempering(Tempering::from_state(chains, *engine))
-            }
-        };
-        Box::new(VesicleEnsemble {
-            models,
-            hamiltonian_ladder: sp.parameter_ladder.is_some(),
-            targets,
-            engine,
-        })
-    }
-}
-
-/// The ensemble of a scene: the model of its terms, monomorphised once, and its chains.
+/// The ensemble of a scene: its replicas, monomorphised once for its energy terms, under
+/// an engine compiled once.
 pub fn build(
     scene: &Scene,
     mesh: Arc<Mesh>,
     types: &[TypeInfo],
     start: Start<'_>,
 ) -> Box<dyn Ensemble> {
-    with_model(
-        scene,
-        mesh,
-        types,
-        Build {
-            scene,
-            types,
-            start,
+    let sp = &scene.sampler;
+    let r = sp.replicas;
+    let population_kind = sp.kind == SamplerKind::Population;
+    let (from, engine_start) = match start {
+        Start::Fresh { ladder, initial } => (
+            Configurations::Fresh {
+                slots: if population_kind { r } else { ladder.len() },
+                initial,
+            },
+            EngineStart::Fresh { ladder },
+        ),
+        Start::Resume {
+            chains,
+            engine,
+            population,
+        } => {
+            // A population runs one Hamiltonian (slot 0's).
+            let slot_of_replica = match population {
+                Some(_) => vec![0; chains.len()],
+                None => engine.slot_of_replica.clone(),
+            };
+            (
+                Configurations::Resume {
+                    chains,
+                    slot_of_replica,
+                },
+                EngineStart::Resume { engine, population },
+            )
+        }
+    };
+    let replicas = with_model(scene, mesh, types, MakeReplicas { scene, types, from });
+    let population = |pop: Population<Box<dyn Replica>>| Engine::Population {
+        pop,
+        every: sp.population.clone().unwrap_or_default().every,
+        identity: (0..r).collect(),
+        ones: vec![1.0; r],
+    };
+    let (n_vertices, term_names) = (replicas[0].n_vertices(), replicas[0].term_names());
+    let engine = match engine_start {
+        EngineStart::Fresh { .. } if population_kind => {
+            let spec = sp.population.clone().unwrap_or_default();
+            let opts = PopulationOptions {
+                ess_fraction: spec.ess_fraction,
+                resampling: match spec.resampling {
+                    scene::Resampling::Systematic => Resampling::Systematic,
+                    scene::Resampling::Nearest => Resampling::Nearest,
+                },
+            };
+            let rng = stream(scene.seed, 0);
+            population(Population::new(replicas, rng, opts, scene.seed))
+        }
+        EngineStart::Fresh { ladder } => {
+            Engine::Tempering(Tempering::new(replicas, ladder, stream(scene.seed, 0)))
+        }
+        EngineStart::Resume {
+            population: Some(st),
+            ..
+        } => population(Population::from_state(replicas, *st)),
+        EngineStart::Resume {
+            engine,
+            population: None,
+        } => Engine::Tempering(Tempering::from_state(replicas, *engine)),
+    };
+    Box::new(VesicleEnsemble {
+        n_vertices,
+        term_names,
+        hamiltonian_ladder: sp.parameter_ladder.is_some(),
+        targets: match sp.kind {
+            SamplerKind::Tempering => 1,
+            SamplerKind::Anneal | SamplerKind::Population => r,
         },
-    )
+        engine,
+    })
 }

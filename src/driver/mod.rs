@@ -15,6 +15,7 @@ pub mod ensemble;
 mod paths;
 pub mod progress;
 mod quench;
+mod replica;
 pub mod resume;
 pub mod triggers;
 
