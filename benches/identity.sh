@@ -10,8 +10,9 @@
 # NEW defaults to this checkout's target/release/vesica. Outputs of OLD already in
 # OUTDIR are reused. Cases: a one-type Seung-Nelson anneal, a critical-angle anneal with
 # quench, a two-component scene with swaps and line tension, tempering (8 replicas), the
-# same at N = 100 002 (where the random order's lookahead prefetch is on), and a 2 x 2
-# sweep with quench. Exit 0 when everything is identical.
+# same at N = 100 002 (where the random order's lookahead prefetch is on), population
+# annealing (with a quench, and with HMC), critical-angle and line-tension ladders, and a
+# 2 x 2 sweep with quench. Exit 0 when everything is identical.
 set -uo pipefail
 HERE=$(cd "$(dirname "$0")/.." && pwd)
 OLD=${OLD:?set OLD to the binary to compare against}
@@ -30,6 +31,10 @@ cases=(
   "tempering|$R/tempering.toml --set sampler.sweeps=1000 $out"
   "sn_large_lookahead|$R/quickstart.toml --set mesh.p=100 --set mesh.q=0 --set sampler.sweeps=20 --set sampler.order=$order --set output.sample_every=5 --set output.frame_every=10 --set output.checkpoint_every=10"
   "two_component_large_lookahead|$R/line_tension.toml --set mesh.p=100 --set mesh.q=0 --set sampler.sweeps=20 --set sampler.order=$order --set output.sample_every=5 --set output.frame_every=10 --set output.checkpoint_every=10"
+  "population_quench|$R/critical_angle.toml --set sampler.kind=population --set sampler.replicas=6 --set sampler.sweeps=600 --set sampler.population.every=5 --set sampler.quench=true $out"
+  "population_hmc|$R/critical_angle.toml --set sampler.kind=population --set sampler.replicas=4 --set sampler.sweeps=400 --set sampler.burnin=100 --set sampler.hmc.every=10 --set sampler.hmc.steps=10 $out"
+  "theta_c_ladder|$R/critical_angle.toml --set sampler.kind=tempering --set sampler.replicas=3 --set sampler.parameter_ladder.key=energy.theta_c_deg --set sampler.parameter_ladder.values=[5.0,10.0,20.0] --set sampler.sweeps=600 --set sampler.quench=true $out"
+  "line_tension_ladder|$R/line_tension.toml --set sampler.kind=tempering --set sampler.replicas=3 --set sampler.parameter_ladder.key=material.line_tension --set sampler.parameter_ladder.values=[0.005,0.5,0.0] --set sampler.sweeps=600 $out"
   "critical_large_quench|$R/critical_angle.toml --set mesh.p=100 --set mesh.q=0 --set sampler.sweeps=10 --set sampler.quench=true --set sampler.quench_max_iterations=300 --set sampler.order=$order --set output.sample_every=5 --set output.frame_every=10 --set output.checkpoint_every=10"
 )
 for c in "${cases[@]}"; do
