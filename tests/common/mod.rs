@@ -59,6 +59,23 @@ fn close_on_exec_above_stdio() {
     }
 }
 
+/// One test at a time among the tests that take the same `Serial`: a child started by one
+/// test would inherit the HDF5 files (and their locks) another test has open in this
+/// process, and `command` cannot help in-process HDF5 access that overlaps. A test that
+/// failed while holding it does not fail the others (poisoning is ignored).
+#[derive(Default)]
+pub struct Serial(std::sync::Mutex<()>);
+
+impl Serial {
+    pub const fn new() -> Serial {
+        Serial(std::sync::Mutex::new(()))
+    }
+
+    pub fn hold(&self) -> std::sync::MutexGuard<'_, ()> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
 pub fn vesica() -> Command {
     command(env!("CARGO_BIN_EXE_vesica"))
 }
@@ -78,6 +95,31 @@ pub fn write_scene(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
+}
+
+/// Writes `text` as `dir/scene_name` and runs it (`vesica run ... -q`) into `dir/out_name`.
+pub fn run_scene(dir: &Path, scene_name: &str, text: &str, out_name: &str) -> PathBuf {
+    let scene = write_scene(dir, scene_name, text);
+    let out = dir.join(out_name);
+    run_ok(&[
+        "run",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    out
+}
+
+/// A path as the `&str` an argument list takes.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The `status` attribute of a vesica file: running, interrupted or complete.
+pub fn status_of(file: &Path) -> String {
+    let f = hdf5::File::open(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    vesica::io::h5::read_attr_str(&f, "status").unwrap()
 }
 
 /// A small annealing scene that runs in well under a second.

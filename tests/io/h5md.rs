@@ -6,34 +6,20 @@
 
 use crate::common::*;
 use std::path::Path;
-use std::sync::Mutex;
 
 use vesica::io::h5md::{add_h5md_view, remove_h5md_view, H5MD_GROUPS};
 
 /// One at a time: a child spawned by one test would inherit HDF5 files (and their
 /// locks) that another test has open in this process.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
+static SERIAL: Serial = Serial::new();
 
 fn make_run(dir: &Path) -> std::path::PathBuf {
-    let scene = write_scene(dir, "t.toml", TEMPERING);
-    let out = dir.join("t.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
-    out
+    run_scene(dir, "t.toml", TEMPERING, "t.h5")
 }
 
 #[test]
 fn the_view_adds_only_its_groups_and_is_replaced_whole() {
-    let _serial = serial();
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let h5 = make_run(dir.path());
     // `vesica run` added a view at the end: take it away to start from the plain layout.
@@ -117,7 +103,7 @@ fn assert_same_datasets_list(a: &[(String, Vec<u8>)], b: &[(String, Vec<u8>)]) {
 
 #[test]
 fn the_view_follows_the_h5md_rules_and_mdanalysis_reads_it() {
-    let _serial = serial();
+    let _serial = SERIAL.hold();
     if !crate::common::command("python3")
         .arg("--version")
         .output()
@@ -149,7 +135,7 @@ fn the_view_follows_the_h5md_rules_and_mdanalysis_reads_it() {
 
 #[test]
 fn a_file_without_the_vesica_series_gets_no_partial_view() {
-    let _serial = serial();
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let h5 = make_run(dir.path());
     {

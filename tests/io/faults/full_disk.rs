@@ -1,0 +1,337 @@
+//! A full disk (a tiny tmpfs; skipped with a message where it cannot be mounted) at
+//! creation, mid-run, at a checkpoint, at the final write and on reopening: the writer
+//! says so at once in one line, the file stays readable, and a resume after space is
+//! freed finishes bitwise as without the fault.
+
+use std::path::{Path, PathBuf};
+
+use super::synthetic_writer::*;
+use super::{fixture, SERIAL};
+use crate::common::{assert_same_datasets, datasets, status_of};
+use vesica::io::checkpoint;
+use vesica::io::writer::Writer;
+
+/// A tiny tmpfs, unmounted on drop; None (and a message) where mounting is impossible.
+struct Tmpfs {
+    dir: tempfile::TempDir,
+}
+
+impl Tmpfs {
+    fn mount(bytes: u64) -> Option<Tmpfs> {
+        let dir = tempfile::tempdir().unwrap();
+        let ok = crate::common::command("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(dir.path())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            eprintln!("SKIPPED: cannot mount a tmpfs here (needs root); full-disk case not run");
+            return None;
+        }
+        Some(Tmpfs { dir })
+    }
+
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// Fills the file system until at most `leave` bytes are free.
+    fn fill(&self, leave: u64) {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.path().join("filler"))
+            .unwrap();
+        let block = vec![0xa5u8; 4096];
+        loop {
+            let free = vesica::io::fault::free_bytes(self.path()).unwrap();
+            if free <= leave {
+                break;
+            }
+            let n = (free - leave).min(block.len() as u64) as usize;
+            if f.write_all(&block[..n]).is_err() {
+                break;
+            }
+        }
+        let _ = f.flush();
+    }
+
+    fn unfill(&self) {
+        std::fs::remove_file(self.path().join("filler")).unwrap();
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let ok = crate::common::command("umount")
+            .arg(self.dir.path())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            let _ = crate::common::command("umount")
+                .arg("-l")
+                .arg(self.dir.path())
+                .status();
+        }
+    }
+}
+
+/// The run written without faults: what a resume must reproduce bitwise.
+fn reference(dir: &Path, steps: u64) -> PathBuf {
+    let out = dir.join("reference.h5");
+    let cp = dir.join("reference.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, steps, &mut rows);
+    w.finish(final_record(steps)).unwrap();
+    assert_no_reserve_left(&out);
+    out
+}
+
+#[test]
+fn full_disk_at_creation_leaves_no_file() {
+    let _f = fixture();
+    let _s = SERIAL.hold();
+    let Some(fs) = Tmpfs::mount(4 << 20) else {
+        return;
+    };
+    fs.fill(32 * 1024);
+    let out = fs.path().join("o.h5");
+    let e = Writer::create(&out, &info(), false)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert_one_line(&e);
+    assert!(
+        e.starts_with(&format!(
+            "{}: disk full: creating the output needs ",
+            out.display()
+        )),
+        "{e}"
+    );
+    assert!(!out.exists(), "no partial file");
+    // A little more room, but not for the reserve: refused the same way, nothing left.
+    fs.unfill();
+    fs.fill(600 * 1024);
+    let e = Writer::create(&out, &info(), false)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("disk full"), "{e}");
+    assert!(!out.exists(), "no partial file");
+    fs.unfill();
+    let w = Writer::create(&out, &info(), false).unwrap();
+    drop(w);
+    assert_eq!(status_of(&out), "running");
+}
+
+#[test]
+fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
+    let _f = fixture();
+    let _s = SERIAL.hold();
+    let Some(fs) = Tmpfs::mount(8 << 20) else {
+        return;
+    };
+    let reference = reference(fs.path(), 40);
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create_reserving(&out, &info(), false, 0).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, 1, &mut rows);
+    w.sync().unwrap();
+    feed(&w, &cp, 1, 11, &mut rows);
+    w.sync().unwrap();
+    assert!(w.failure().is_none());
+    fs.fill(0);
+    // The disk is full: the writer says so within a few records, not at the end.
+    let mut k = 11;
+    while w.failure().is_none() {
+        assert!(k < 400, "no failure reported on a full disk");
+        w.sample(sample(k));
+        if k % 3 == 0 {
+            w.frame(frame(k));
+        }
+        let _ = w.sync();
+        k += 1;
+    }
+    let e = w.failure().unwrap();
+    assert_one_line(&e);
+    assert!(
+        e.starts_with(&format!("{}: disk full: writing the next ", out.display())),
+        "{e}"
+    );
+    assert!(
+        e.ends_with(&format!(
+            "; the last good checkpoint is {} (sweep 10)",
+            cp.display()
+        )),
+        "{e}"
+    );
+    // Later records are dropped; close and finish say the same.
+    feed(&w, &cp, k, k + 3, &mut rows);
+    assert_eq!(w.sync().unwrap_err(), e);
+    let e2 = w.finish(final_record(40)).unwrap_err().to_string();
+    assert_eq!(e2, e);
+    assert_no_reserve_left(&out);
+    // The file opens (even before space is freed), as its last flushed state.
+    assert_eq!(status_of(&out), "running");
+    let f = hdf5::File::open(&out).unwrap();
+    let stored = vesica::io::h5::stored_rows(&f).unwrap();
+    assert!(!f.link_exists("final"));
+    drop(f);
+    let c = checkpoint::read(&cp).unwrap();
+    assert_eq!(c.done, 10);
+    assert!(
+        stored.0 >= c.samples_written && stored.1 >= c.frames_written,
+        "{stored:?}"
+    );
+    assert!(!checkpoint::tmp_path(&cp).exists());
+    let _ = datasets(&out); // every dataset reads
+
+    // Space freed: a resume from the checkpoint finishes the run bitwise identical.
+    fs.unfill();
+    let w = Writer::append(
+        &out,
+        &info(),
+        c.samples_written as usize,
+        c.frames_written as usize,
+        false,
+    )
+    .unwrap();
+    let mut rows = (c.samples_written, c.frames_written);
+    feed(&w, &cp, c.done + 1, 40, &mut rows);
+    w.finish(final_record(40)).unwrap();
+    assert_eq!(status_of(&out), "complete");
+    assert_same_datasets(&reference, &out, "resumed after a full disk");
+}
+
+#[test]
+fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
+    let _f = fixture();
+    let _s = SERIAL.hold();
+    let Some(fs) = Tmpfs::mount(8 << 20) else {
+        return;
+    };
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, 9, &mut rows);
+    w.sync().unwrap();
+    let before = std::fs::read(&cp).unwrap();
+    fs.fill(0);
+    // The HDF5 rows go into reserved space; the checkpoint file cannot be written.
+    let e = w
+        .checkpoint_sync(cp_at(9, rows.0, rows.1), cp.clone())
+        .unwrap_err();
+    assert_one_line(&e);
+    assert_eq!(
+        e,
+        format!(
+            "{}: cannot write the checkpoint: disk full (No space left on device); \
+             the last good checkpoint is {} (sweep 5)",
+            cp.display(),
+            cp.display()
+        )
+    );
+    assert_eq!(
+        std::fs::read(&cp).unwrap(),
+        before,
+        "the previous checkpoint intact"
+    );
+    assert!(!checkpoint::tmp_path(&cp).exists(), "no temporary left");
+    assert_eq!(checkpoint::read(&cp).unwrap().done, 5);
+    drop(w);
+    assert_eq!(status_of(&out), "running");
+    let f = hdf5::File::open(&out).unwrap();
+    // Everything sent before the failed checkpoint was flushed.
+    assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);
+}
+
+#[test]
+fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
+    let _f = fixture();
+    let _s = SERIAL.hold();
+    let Some(fs) = Tmpfs::mount(8 << 20) else {
+        return;
+    };
+    // Long enough to use up what creating the file reserved.
+    const STEPS: u64 = 60;
+    let reference = reference(fs.path(), STEPS);
+    for swmr in [false, true] {
+        let out = fs.path().join(format!("o{swmr}.h5"));
+        let cp = fs.path().join(format!("o{swmr}.h5.checkpoint"));
+        let w = Writer::create_reserving(&out, &info(), swmr, 0).unwrap();
+        let mut rows = (0, 0);
+        feed(&w, &cp, 0, STEPS, &mut rows);
+        w.sync().unwrap();
+        fs.fill(0);
+        let e = w.finish(final_record(STEPS)).unwrap_err().to_string();
+        assert_one_line(&e);
+        assert_no_reserve_left(&out);
+        assert!(
+            e.starts_with(&format!(
+                "{}: disk full: writing the final records needs ",
+                out.display()
+            )),
+            "{e}"
+        );
+        assert!(e.ends_with("(sweep 55)"), "{e}");
+        // Opens before and after space is freed (no h5clear needed, even for SWMR).
+        assert_eq!(status_of(&out), "running", "swmr {swmr}");
+        fs.unfill();
+        assert_eq!(status_of(&out), "running");
+        let f = hdf5::File::open(&out).unwrap();
+        assert!(!f.link_exists("final"));
+        assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);
+        drop(f);
+        let c = checkpoint::read(&cp).unwrap();
+        assert_eq!(c.done, 55);
+        // And the run finishes from its checkpoint, bitwise as without the fault.
+        let w = Writer::append(
+            &out,
+            &info(),
+            c.samples_written as usize,
+            c.frames_written as usize,
+            swmr,
+        )
+        .unwrap();
+        let mut rows = (c.samples_written, c.frames_written);
+        feed(&w, &cp, c.done + 1, STEPS, &mut rows);
+        w.finish(final_record(STEPS)).unwrap();
+        assert_eq!(status_of(&out), "complete");
+        assert_same_datasets(&reference, &out, "finished after a full disk");
+    }
+}
+
+#[test]
+fn full_disk_on_reopening_refuses_before_touching_the_file() {
+    let _f = fixture();
+    let _s = SERIAL.hold();
+    let Some(fs) = Tmpfs::mount(4 << 20) else {
+        return;
+    };
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, 7, &mut rows);
+    drop(w);
+    let before = std::fs::read(&out).unwrap();
+    fs.fill(0);
+    let e = Writer::append(&out, &info(), 6, 2, false)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert_one_line(&e);
+    assert!(
+        e.starts_with(&format!(
+            "{}: disk full: reopening the output needs",
+            out.display()
+        )),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before, "untouched");
+}

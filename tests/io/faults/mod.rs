@@ -1,0 +1,92 @@
+//! Faults and misuse at the I/O layer: one owner per output (the lock, in-process and
+//! across processes, a killed holder), damaged and edited checkpoints (a corpus, each
+//! refused in one line), writer failures reported at once, and a full disk (a tiny
+//! tmpfs; skipped with a message where it cannot be mounted) that never leaves an
+//! unreadable file. Here: the real checkpoint the other files start from.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use crate::common::*;
+
+mod checkpoint_verification;
+mod full_disk;
+mod output_lock;
+mod synthetic_writer;
+mod writer_errors;
+
+/// One test at a time where children are spawned or HDF5 files opened: a child inherits
+/// the HDF5 files (and their locks) that another test has open in this process.
+static SERIAL: Serial = Serial::new();
+
+const SCENE: &str = r#"
+seed = 3
+[mesh]
+p = 3
+q = 2
+[material]
+line_tension = 0.01
+[[material.types]]
+name = "hard"
+eps = 2.0
+kappa = 0.2
+fraction = 0.8
+[[material.types]]
+name = "soft"
+eps = 2.0
+kappa = 0.02
+fraction = 0.2
+[sampler]
+kind = "tempering"
+sweeps = 1000000
+replicas = 4
+t_min = 1e-4
+t_max = 1e-2
+exchange_every = 5
+[output]
+sample_every = 20
+frame_every = 100
+checkpoint_every = 50
+"#;
+const SWEEPS: u64 = 1_000_000;
+const SLOTS: usize = 4;
+const N: usize = 10 * (9 + 6 + 4) + 2;
+
+struct Fixture {
+    _dir: tempfile::TempDir,
+    out: PathBuf,
+    cp_path: PathBuf,
+    bytes: Vec<u8>,
+    scene: String,
+    stored: (u64, u64),
+}
+
+/// A real checkpoint: a tempering run with two types, interrupted by SIGINT.
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let _s = SERIAL.hold();
+        let dir = tempfile::tempdir().unwrap();
+        let scene = write_scene(dir.path(), "s.toml", SCENE);
+        let out = dir.path().join("o.h5");
+        let mut child = spawn_run(&scene, &out, Duration::from_millis(300));
+        signal(&child, "INT");
+        let st = child.wait().unwrap();
+        assert_eq!(st.code(), Some(130));
+        let cp_path = crate::common::checkpoint_of(&out);
+        let bytes = std::fs::read(&cp_path).unwrap();
+        let f = hdf5::File::open(&out).unwrap();
+        let scene = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+        let stored = vesica::io::h5::stored_rows(&f).unwrap();
+        drop(f);
+        Fixture {
+            _dir: dir,
+            out,
+            cp_path,
+            bytes,
+            scene,
+            stored,
+        }
+    })
+}
