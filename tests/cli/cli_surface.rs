@@ -32,15 +32,6 @@ fn assert_no_panic(o: &Output, code: i32, what: &str) {
     assert!(!err.contains("panicked"), "{what}: {err}");
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn status_attr(file: &Path) -> String {
-    let f = hdf5::File::open(file).unwrap();
-    vesica::io::h5::read_attr_str(&f, "status").unwrap()
-}
-
 fn info_json(file: &Path) -> serde_json::Value {
     let o = run_ok(&["info", s(file), "--json"]);
     serde_json::from_slice(&o.stdout).expect("info --json is JSON")
@@ -57,7 +48,7 @@ fn a_closed_stdout_never_panics_and_a_run_still_writes_its_file() {
     let out = dir.path().join("piped.h5");
     let o = with_closed_stdout(&["run", s(&scene), "-o", s(&out), "-q"], false);
     assert_no_panic(&o, 0, "run with a closed stdout");
-    assert_eq!(status_attr(&out), "complete");
+    assert_eq!(status_of(&out), "complete");
     assert_same_datasets(&reference, &out, "with a closed stdout");
     let e = run_ok(&["energy", s(&out)]);
     assert!(String::from_utf8_lossy(&e.stdout).contains("ok:"));

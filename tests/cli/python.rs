@@ -6,16 +6,11 @@
 use crate::common::*;
 use std::path::Path;
 use std::process::Output;
-use std::sync::Mutex;
 use std::time::Duration;
 
 /// One at a time: a child spawned by one test would inherit HDF5 files (and their
 /// locks) that another test has open in this process.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
+static SERIAL: Serial = Serial::new();
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -55,7 +50,7 @@ fn package_reads_what_h5py_reads() {
     if !have_python() {
         return;
     }
-    let _serial = serial();
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let t_scene = write_scene(dir.path(), "t.toml", TEMPERING);
     let a_scene = write_scene(dir.path(), "a.toml", SMALL);
@@ -98,7 +93,7 @@ fn quickstart_notebook_executes() {
     if !have_python() {
         return;
     }
-    let _serial = serial();
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let o = python(&[
         "python/tests/run_notebook.py",
@@ -138,7 +133,7 @@ fn package_builds_as_a_wheel() {
     if !have_python() {
         return;
     }
-    let _serial = serial();
+    let _serial = SERIAL.hold();
     // Built from a copy: setuptools writes build/ and *.egg-info beside the sources.
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path().join("src");
@@ -243,7 +238,7 @@ fn package_reads_a_live_swmr_run() {
     if !have_python() {
         return;
     }
-    let _serial = serial();
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "w.toml", WATCHED);
     let out = dir.path().join("w.h5");

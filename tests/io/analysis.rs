@@ -10,7 +10,7 @@ use vesica::mesh::{Mesh, Vec3};
 
 /// A child run spawned while another test has an HDF5 file open here would inherit its
 /// lock (HDF5 opens without close-on-exec): the tests touching files run one at a time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+static SERIAL: crate::common::Serial = crate::common::Serial::new();
 
 fn info() -> RunInfo {
     RunInfo::default()
@@ -203,7 +203,7 @@ fn facets_skip_soft_triangles() {
 /// component): rough everywhere, folded in places.
 #[test]
 fn noisy_shell_is_crumpled() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = SERIAL.hold();
     let mesh = Mesh::icosadeltahedron(12, 3);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let amp = 0.5;
@@ -286,7 +286,7 @@ fn anneal(dir: &Path) -> std::path::PathBuf {
 /// replaces it.
 #[test]
 fn annealed_file_round_trip() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let file = anneal(dir.path());
 

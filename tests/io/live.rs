@@ -1,14 +1,13 @@
 //! Watching a run: with `output.swmr = true` h5py reads the file while it grows, and the
 //! finished file holds the same datasets as a normal run; an interrupted SWMR run resumes.
 
-use std::sync::Mutex;
 use std::time::Duration;
 
 use crate::common::*;
 
 /// The tests run one at a time: a child spawned by one test would inherit HDF5 files
 /// (and their locks) that the other has open in this process.
-static SERIAL: Mutex<()> = Mutex::new(());
+static SERIAL: Serial = Serial::new();
 
 const WATCHED: &str = r#"
 seed = 2
@@ -51,7 +50,7 @@ print("grew", seen[0], "->", seen[-1])
 
 #[test]
 fn h5py_reads_a_swmr_run_while_it_grows_and_the_result_is_unchanged() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "w.toml", WATCHED);
     let out = dir.path().join("w.h5");
@@ -90,7 +89,7 @@ fn h5py_reads_a_swmr_run_while_it_grows_and_the_result_is_unchanged() {
 
 #[test]
 fn an_interrupted_swmr_run_is_marked_and_resumes() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "w.toml", WATCHED);
     let out = dir.path().join("i.h5");

@@ -46,19 +46,7 @@ checkpoint_every = 150
 "#;
 
 /// One test at a time: a child inherits the HDF5 files another test has open here.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn status(out: &Path) -> String {
-    vesica::io::h5::read_attr_str(&hdf5::File::open(out).unwrap(), "status").unwrap()
-}
+static SERIAL: Serial = Serial::new();
 
 fn code_of(args: &[&str]) -> (Option<i32>, String) {
     let o = vesica().args(args).output().unwrap();
@@ -138,7 +126,7 @@ fn kept_checkpoint(out: &Path) -> vesica::io::checkpoint::Checkpoint {
 
 #[test]
 fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let mut iterations = 4000;
     loop {
@@ -172,7 +160,7 @@ fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() 
             continue;
         }
         assert_eq!(code, Some(130), "{lines:?}");
-        assert_eq!(status(&out), "interrupted");
+        assert_eq!(status_of(&out), "interrupted");
         assert!(
             !hdf5::File::open(&out).unwrap().link_exists("final"),
             "no final records from a stopped quench"
@@ -199,7 +187,7 @@ fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() 
 /// complete, the one that starts at the quench finishing it.
 #[test]
 fn max_hours_stops_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let text = CONSTANT
         .replace("sweeps = 600", "sweeps = 300")
@@ -215,7 +203,7 @@ fn max_hours_stops_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
         err.contains("time limit of --max-hours 0.000000001 reached after 25 sweeps"),
         "{err}"
     );
-    assert_eq!(status(&out), "interrupted");
+    assert_eq!(status_of(&out), "interrupted");
     assert_eq!(kept_checkpoint(&out).done, 25);
     let mut jobs = 1;
     let mut dones = vec![25];
@@ -254,7 +242,7 @@ fn max_hours_stops_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
 
 #[test]
 fn sigusr1_writes_a_checkpoint_and_the_run_goes_on_bitwise() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let mut sweeps = 3000;
     loop {
@@ -300,7 +288,7 @@ fn sigusr1_writes_a_checkpoint_and_the_run_goes_on_bitwise() {
 
 #[test]
 fn extend_continues_a_constant_temperature_run_bitwise() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "c.toml", CONSTANT);
     let whole = dir.path().join("whole.h5");
@@ -318,7 +306,7 @@ fn extend_continues_a_constant_temperature_run_bitwise() {
         "--set",
         "sampler.sweeps=200",
     ]);
-    assert_eq!(status(&out), "complete");
+    assert_eq!(status_of(&out), "complete");
     // The analysis of the old final shape goes with it.
     run_ok(&["analyze", s(&out)]);
     run_ok(&["resume", s(&out), "--extend", "150", "-q", "--threads", "1"]);
@@ -361,7 +349,7 @@ fn extend_continues_a_constant_temperature_run_bitwise() {
 
 #[test]
 fn extend_is_refused_where_it_makes_no_sense() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let refused = |out: &Path, args: &[&str], says: &str| {
         let before = std::fs::read(out).unwrap();
@@ -416,7 +404,7 @@ fn extend_is_refused_where_it_makes_no_sense() {
 /// n; extended, that row stays (docs/users.md) and everything resumes consistently.
 #[test]
 fn extend_off_the_sample_grid_keeps_the_extra_row() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "c.toml", CONSTANT);
     let out = dir.path().join("off.h5");
@@ -446,7 +434,7 @@ fn extend_off_the_sample_grid_keeps_the_extra_row() {
 
 #[test]
 fn the_checkpoint_path_is_the_runs_own_file() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let scene = write_scene(d, "s.toml", SMALL);
@@ -533,12 +521,12 @@ fn the_checkpoint_path_is_the_runs_own_file() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(status(&out), "complete");
+    assert_eq!(status_of(&out), "complete");
 }
 
 #[test]
 fn threads_and_memory_are_bounded_before_anything_is_written() {
-    let _s = serial();
+    let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "s.toml", SMALL);
     let out = dir.path().join("o.h5");

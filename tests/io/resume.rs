@@ -38,7 +38,7 @@ checkpoint_every = 150
 
 /// One test at a time: a child spawned by one test inherits the HDF5 files (and their
 /// locks) that another has open in this process, and a resume of such a file would fail.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+static SERIAL: Serial = Serial::new();
 
 fn compare(a: &Path, b: &Path) {
     assert_same_datasets(a, b, "after resume");
@@ -46,7 +46,7 @@ fn compare(a: &Path, b: &Path) {
 
 #[test]
 fn resume_after_sigkill_matches_an_uninterrupted_run() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "long.toml", LONG);
     let whole = dir.path().join("whole.h5");
@@ -96,7 +96,7 @@ fn resume_after_sigkill_matches_an_uninterrupted_run() {
 
 #[test]
 fn sigint_checkpoints_exits_130_and_resumes_identically() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "long.toml", LONG);
     let whole = dir.path().join("whole.h5");
@@ -151,7 +151,7 @@ fn sigint_checkpoints_exits_130_and_resumes_identically() {
 
 #[test]
 fn a_damaged_or_foreign_checkpoint_is_refused() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "long.toml", LONG);
     let out = dir.path().join("a.h5");
