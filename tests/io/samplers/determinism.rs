@@ -17,6 +17,9 @@ fn resumes_bit_for_bit(name: &str, text: &str, kill_at: u64, int_at: u64) {
         let mut at = first;
         loop {
             let _ = std::fs::remove_file(&out);
+            // A complete run at constant temperature (the ladders) keeps its final
+            // checkpoint: left there, it would have the next try signal at once.
+            let _ = std::fs::remove_file(checkpoint_of(&out));
             let code = interrupt_after(&scene, &out, at, sig);
             let status = status_of(&out);
             if status == "complete" {
