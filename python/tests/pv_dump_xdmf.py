@@ -1,6 +1,6 @@
 """Run under ParaView's Python (pvpython or pvbatch): opens an XDMF file with
 ParaView's "XDMF Reader" and prints, as JSON, for every time step the points, `type`
-and `defect` of every block, by block name. Used by tests/io/export.rs."""
+and `defect` of every block, by block name. Used by tests/io/export/xdmf.rs."""
 import json
 import sys
 

@@ -32,21 +32,27 @@ fn lock_holder_child_name() -> String {
     }
 }
 
+/// This test binary, set to run `lock_holder_child` alone on `out`.
+fn lock_holder_command(out: &Path) -> std::process::Command {
+    let mut c = crate::common::command(std::env::current_exe().unwrap());
+    c.args([
+        "--ignored",
+        "--exact",
+        &lock_holder_child_name(),
+        "--nocapture",
+        "--test-threads=1",
+    ])
+    .env("VESICA_FAULTS_LOCK", out);
+    c
+}
+
 fn spawn_holder(
     out: &Path,
 ) -> (
     std::process::Child,
     std::io::Lines<std::io::BufReader<std::process::ChildStdout>>,
 ) {
-    let mut child = crate::common::command(std::env::current_exe().unwrap())
-        .args([
-            "--ignored",
-            "--exact",
-            &lock_holder_child_name(),
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .env("VESICA_FAULTS_LOCK", out)
+    let mut child = lock_holder_command(out)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -93,16 +99,7 @@ fn a_lock_held_by_another_process_is_named_and_released_when_it_dies() {
     let mine = OutputLock::acquire(&out).expect("taken over");
     assert_eq!(lock::holder(&out).unwrap().pid, Some(std::process::id()));
     // And now a child is refused in turn.
-    let child = crate::common::command(std::env::current_exe().unwrap())
-        .args([
-            "--ignored",
-            "--exact",
-            &lock_holder_child_name(),
-            "--nocapture",
-            "--test-threads=1",
-        ])
-        .env("VESICA_FAULTS_LOCK", &out)
-        .output()
+    let child = lock_holder_command(&out).output()
         .unwrap();
     assert!(!child.status.success(), "the child must not get the lock");
     let said = String::from_utf8_lossy(&child.stdout) + String::from_utf8_lossy(&child.stderr);
