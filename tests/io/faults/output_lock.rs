@@ -99,8 +99,7 @@ fn a_lock_held_by_another_process_is_named_and_released_when_it_dies() {
     let mine = OutputLock::acquire(&out).expect("taken over");
     assert_eq!(lock::holder(&out).unwrap().pid, Some(std::process::id()));
     // And now a child is refused in turn.
-    let child = lock_holder_command(&out).output()
-        .unwrap();
+    let child = lock_holder_command(&out).output().unwrap();
     assert!(!child.status.success(), "the child must not get the lock");
     let said = String::from_utf8_lossy(&child.stdout) + String::from_utf8_lossy(&child.stderr);
     assert!(
