@@ -59,10 +59,9 @@ fn close_on_exec_above_stdio() {
     }
 }
 
-/// One test at a time among the tests that take the same `Serial`: a child started by one
-/// test would inherit the HDF5 files (and their locks) another test has open in this
-/// process, and `command` cannot help in-process HDF5 access that overlaps. A test that
-/// failed while holding it does not fail the others (poisoning is ignored).
+/// One test at a time among the tests that hold the same `Serial` (a static of each
+/// module, or folder, whose tests spawn runs or open HDF5 files; why, in its comment). A
+/// test that failed while holding it does not fail the others: poisoning is ignored.
 #[derive(Default)]
 pub struct Serial(std::sync::Mutex<()>);
 
