@@ -13,7 +13,7 @@
 //! that value ([`copies`]). Weights are carried between resamplings (in log space, shifted
 //! so that the largest is 1), so `ess_fraction = 1` resamples at every step that leaves
 //! the weights unequal (the original algorithm) and `ess_fraction = 0` never does
-//! (annealed importance sampling). On the exact test model (tests/physics/population_exact.rs)
+//! (annealed importance sampling). On the exact test model (tests/physics/population_exact/)
 //! resampling at every small step doubled the spread of ln Z against 0.5 or 0.9: each
 //! resampling adds noise of the order of the weights' spread, so frequent resampling of
 //! nearly equal weights costs more than it saves.

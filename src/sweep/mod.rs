@@ -29,7 +29,7 @@
 //! axis lengths and point `i`'s values are computed from `i`.
 //!
 //! Key order is the file's order: toml's `preserve_order` feature makes `toml::Table`
-//! keep the document order. `tests/io/sweep.rs` pins this. One consequence of TOML itself:
+//! keep the document order. `tests/io/sweep/` pins this. One consequence of TOML itself:
 //! bare dotted keys sharing a first segment belong to one table, so `material.fvk`,
 //! `energy.x`, `material.eps` order as material.fvk, material.eps, energy.x; quoted keys
 //! (`"material.fvk"`) always keep their place.
