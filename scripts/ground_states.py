@@ -182,7 +182,10 @@ def plan_sweeps(method, budget, c):
     """(local sweeps per replica, trajectories per replica, HMC `every`) for a budget in
     sweep-equivalents (replicas x (sweeps + trajectories x steps x c)). With HMC, k =
     round(per / (40 + steps c)) trajectories (at least 1), sweeps = per - k steps c, and
-    every = sweeps // k (about 40), so that the cost matches the budget to a sweep."""
+    every = sweeps // k (about 40), so that the cost matches the budget within about 1%
+    (sweeps // every can exceed k by one; docs/ground_states.csv: 0.998 - 1.012). Where
+    one trajectory costs more than the budget per replica, the plan is its floor, one
+    sweep and one trajectory: over budget, and flagged so (`over_budget`)."""
     r = replicas_of(method)
     per = budget / r
     if not method.endswith("+hmc"):
@@ -434,6 +437,8 @@ class Bench:
                 hmc_every=every,
                 step_cost=c,
                 sweep_eq=r * (sweeps + traj * HMC["steps"] * c),
+                # One trajectory does not fit: the plan's floor (plan_sweeps).
+                over_budget=traj > 0 and budget / r - HMC["steps"] * c < 0.5,
                 ladder=ladder if method.startswith("plad4") else None,
             )
             return res
@@ -623,6 +628,7 @@ def analyze(a):
                     trajectories=r.get("trajectories", ""),
                     step_cost_sweeps=fmt(r.get("step_cost"), 4),
                     sweep_eq=fmt(r.get("sweep_eq"), 6),
+                    over_budget="1" if r.get("over_budget") else "",
                     cpu_s=f"{r['cpu']:.3f}",
                     wall_s=f"{r['wall']:.3f}",
                     e_per_n=repr(r["e"]),
@@ -708,6 +714,15 @@ def analyze(a):
         calib = [r for r in runs if r.get("step_cost")]
         if calib:
             table += ["", f"One HMC leapfrog step = {calib[0]['step_cost']:.3f} sweeps (measured)."]
+        for (m, b), c in sorted(cells.items()):
+            over = [r for r in c if r.get("over_budget")]
+            if over:
+                r0 = over[0]
+                table.append(
+                    f"- OVER BUDGET: {m} at {b}: one trajectory ({HMC['steps']} steps = "
+                    f"{HMC['steps'] * r0['step_cost']:.1f} sweeps) costs more than the budget per replica "
+                    f"({b / r0['replicas']:.1f} sweeps); its runs cost {r0['sweep_eq']:.1f} sweep-equivalents"
+                )
         longs = [r for r in scored if r["kind"] == "long"]
         for lb in sorted({r["budget"] for r in longs}):
             lr = [r for r in longs if r["budget"] == lb]

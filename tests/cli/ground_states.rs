@@ -10,6 +10,8 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// The quick subset: one scene (`critical`), these budgets, these methods.
 const BUDGETS: [u32; 2] = [500, 2000];
+/// Leapfrog steps per trajectory (scripts/ground_states.py, `HMC["steps"]`).
+const HMC_STEPS: f64 = 100.0;
 const METHODS: [&str; 10] = [
     "anneal",
     "anneal+hmc",
@@ -125,6 +127,13 @@ fn quick_benchmark_tabulates_every_method_at_equal_cost() {
         col("cpu_s"),
         col("excess_per_n"),
     );
+    let (over, replicas, step_cost, sweeps, trajectories) = (
+        col("over_budget"),
+        col("replicas"),
+        col("step_cost_sweeps"),
+        col("sweeps"),
+        col("trajectories"),
+    );
     let mut runs = 0;
     let mut zero_excess = 0;
     for l in lines {
@@ -141,11 +150,29 @@ fn quick_benchmark_tabulates_every_method_at_equal_cost() {
             runs += 1;
             let b = finite(c[budget], "budget");
             let q = finite(c[eq], "sweep_eq");
-            assert!(
-                (q / b - 1.0).abs() < 0.05,
-                "{} at budget {b} cost {q} sweep-equivalents",
-                c[method]
-            );
+            if c[over] == "1" {
+                // Only where one trajectory (HMC_STEPS leapfrog steps at the measured
+                // step cost) does not fit in the budget per replica; then the run is the
+                // plan's floor, one sweep and one trajectory per replica, and the table
+                // says so.
+                let r = finite(c[replicas], "replicas");
+                let one = HMC_STEPS * finite(c[step_cost], "step cost");
+                assert!(c[method].ends_with("+hmc"), "{l}");
+                assert!(
+                    b / r - one < 0.5 + 1e-3,
+                    "flagged over budget, but fits: {l}"
+                );
+                assert_eq!(finite(c[sweeps], "sweeps"), 1.0, "{l}");
+                assert_eq!(finite(c[trajectories], "trajectories"), r, "{l}");
+                let note = format!("OVER BUDGET: {} at {}:", c[method], c[budget]);
+                assert!(table.contains(&note), "no {note:?} in\n{table}");
+            } else {
+                assert!(
+                    (q / b - 1.0).abs() < 0.05,
+                    "{} at budget {b} cost {q} sweep-equivalents",
+                    c[method]
+                );
+            }
         }
     }
     assert_eq!(runs, METHODS.len() * BUDGETS.len() * 2, "benchmark runs");
