@@ -171,27 +171,28 @@ fn anneal_restarts_are_independent_chains_and_keep_the_best() {
     check_best(&o1, 1);
 }
 
-/// The checkpoint of a run interrupted (SIGINT, exit 130) after `at` sweeps and before
-/// `before`; tried again up to 5 times, since on a loaded machine the signal may land late.
-fn interrupted_within(
-    scene: &Path,
-    out: &Path,
-    at: u64,
-    before: u64,
-) -> vesica::io::checkpoint::Checkpoint {
-    for _ in 0..5 {
-        let _ = std::fs::remove_file(out);
-        let code = interrupt_after(scene, out, at, "INT");
-        if code == Some(130) {
-            let cp = vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap())
-                .unwrap();
-            if cp.done < before {
-                return cp;
-            }
-        }
-        let _ = std::fs::remove_file(checkpoint_of(out));
+/// The checkpoint of a run stopped after exactly `sweeps` sweeps: its first block ends
+/// there (every output period set to it) and a time limit far below one block stops it
+/// at that block's end (exit 3). Deterministic, unlike a signal racing a 0.3 s run.
+fn stopped_after(scene: &Path, out: &Path, sweeps: u64) -> vesica::io::checkpoint::Checkpoint {
+    let mut cmd = crate::common::command(env!("CARGO_BIN_EXE_vesica"));
+    cmd.args(["run", s(scene), "-o", s(out), "-q", "--max-hours", "1e-9"]);
+    for key in ["sample_every", "frame_every", "checkpoint_every"] {
+        cmd.arg("--set").arg(format!("output.{key}={sweeps}"));
     }
-    panic!("no interrupt landed between sweeps {at} and {before}");
+    let o = cmd.output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let cp = vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap();
+    assert_eq!(
+        cp.done, sweeps,
+        "stopped elsewhere than after its first block"
+    );
+    cp
 }
 
 /// `[sampler.hmc]` is live in a run: the checkpoint mid-burn-in holds every chain's HMC
@@ -204,7 +205,7 @@ fn hmc_runs_and_adapts_during_the_burn_in_then_freezes() {
     let dir = tempfile::tempdir().unwrap();
     let scene = write_scene(dir.path(), "hmc.toml", &hmc_scene());
     let out = dir.path().join("hmc.h5");
-    let cp = interrupted_within(&scene, &out, 400, 800);
+    let cp = stopped_after(&scene, &out, 600);
     assert_eq!(cp.chains.len(), 2);
     for c in &cp.chains {
         let h = c.hmc.as_ref().expect("a chain without HMC state");
@@ -216,9 +217,9 @@ fn hmc_runs_and_adapts_during_the_burn_in_then_freezes() {
         assert!(h.dt != 0.02, "dt never adapted");
         assert!(c.stats.hmc.tried >= cp.done / 5 && c.stats.hmc.accepted > 0);
     }
-    // Frozen after the burn-in (a checkpoint of a fresh run interrupted late).
+    // Frozen after the burn-in (a checkpoint of a fresh run stopped late).
     let late = dir.path().join("late.h5");
-    let cp = interrupted_within(&scene, &late, 1000, 2000);
+    let cp = stopped_after(&scene, &late, 1500);
     for c in &cp.chains {
         assert!(
             c.hmc.as_ref().unwrap().frozen,
