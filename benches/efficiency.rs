@@ -3,7 +3,7 @@
 //! and the independent energy samples per CPU second (what a faster sweep must win),
 //! with the bytes per vertex of the data a run holds.
 //!
-//! cargo bench --bench efficiency -- [SWEEPS [BURN [FAMILY [ORDER [P,Q ...]]]]]
+//! cargo bench -p vesica-benches --bench efficiency -- [SWEEPS [BURN [FAMILY [ORDER [P,Q ...]]]]]
 //!
 //! Per mesh and family: the step is tuned (random order, 200 sweeps) to acceptance 0.4,
 //! the shell thermalised for BURN sweeps (default 4000), and every order then starts

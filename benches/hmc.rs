@@ -1,6 +1,6 @@
 //! The cost of hybrid Monte Carlo against local moves at N = 6042 ((18,10)).
 //!
-//! cargo bench --bench hmc -- --warm-up-time 1 --measurement-time 3
+//! cargo bench -p vesica-benches --bench hmc -- --warm-up-time 1 --measurement-time 3
 //! "sweep" is one sweep of N displacement moves; "leapfrog step" is one step of the
 //! integrator (kick, drift, normals, one gradient); "trajectory / 20" is a whole
 //! `hmc_trajectory` of 20 steps (momenta, 21 gradients, two energies, copies,

@@ -1,6 +1,6 @@
 //! Attempted Monte Carlo moves per second on one core.
 //!
-//! cargo bench --bench moves
+//! cargo bench -p vesica-benches --bench moves
 //! Reported as elements/s = attempted moves/s (one move = a displacement, plus a type
 //! swap on multi-type shells). Each family in the random order (the names without an
 //! order, as before) and in the sequential order, the default of scenes.

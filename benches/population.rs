@@ -1,6 +1,6 @@
 //! Parallel speed-up of population annealing, and the cost of one temperature step.
 //!
-//! cargo bench --bench population -- --warm-up-time 1 --measurement-time 3
+//! cargo bench -p vesica-benches --bench population -- --warm-up-time 1 --measurement-time 3
 //! The population is 8 replicas of a two-type (7,4) shell (N = 932, line tension,
 //! critical-angle bending: swap lists and every cache are cloned at a resampling). One
 //! iteration = one temperature step (reweight, ESS, resample: with ess_fraction = 1 every

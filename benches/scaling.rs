@@ -2,9 +2,9 @@
 //! (criterion medians of the thread's CPU time, see `support::ThreadCpu`; one sweep per
 //! iteration, elements = N attempted moves).
 //!
-//! cargo bench --bench scaling                       # everything (~10 min on a quiet core)
-//! cargo bench --bench scaling -- 'seung-nelson/'    # a criterion filter
-//! VESICA_BENCH_SIZES="18,10 100,0" cargo bench --bench scaling
+//! cargo bench -p vesica-benches --bench scaling                       # everything (~10 min on a quiet core)
+//! cargo bench -p vesica-benches --bench scaling -- 'seung-nelson/'    # a criterion filter
+//! VESICA_BENCH_SIZES="18,10 100,0" cargo bench -p vesica-benches --bench scaling
 //!
 //! `random-noprefetch` (on meshes of at least `mc::LOOKAHEAD_MIN_VERTICES` vertices) and
 //! `random-prefetch` (below) are the random order with its lookahead prefetch the other

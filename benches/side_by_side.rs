@@ -4,7 +4,7 @@
 //! attempted moves per CPU second and the median of its per-round ratio to the first
 //! variant (with the quartiles of that ratio).
 //!
-//! cargo bench --bench side_by_side -- [ROUNDS [FAMILY [P,Q ...]]]
+//! cargo bench -p vesica-benches --bench side_by_side -- [ROUNDS [FAMILY [P,Q ...]]]
 //!
 //! Variants: the random order with the lookahead prefetch on and off (chains with type
 //! swaps never prefetch: both rows are then the same code), sequential, and blocked.

@@ -1,6 +1,6 @@
 //! Parallel efficiency of the tempering engine and the cost of an exchange round.
 //!
-//! cargo bench --bench tempering
+//! cargo bench -p vesica-benches --bench tempering
 //! "1 replica, 1 thread" and "2 replicas, 2 threads" report attempted moves/s; the
 //! parallel efficiency is thrpt(2 replicas, 2 threads) / (2 thrpt(1 replica, 1 thread)).
 
