@@ -242,6 +242,7 @@ const MAN_EXAMPLES: &str = "Examples:
   vesica man --dir ~/.local/share/man/man1";
 
 fn main() -> ExitCode {
+    commands::ignore_usr1_until_caught();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

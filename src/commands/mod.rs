@@ -15,8 +15,8 @@ pub use help::{completions, man};
 pub use info::{gather as gather_info, info, Info};
 pub use mesh::describe_mesh;
 pub use run::{
-    catch_signals, check_max_hours, max_threads, print_summary, resume, run, set_threads,
-    ResumeArgs, RunArgs, MAX_THREADS_PER_CORE,
+    catch_signals, check_max_hours, ignore_usr1_until_caught, max_threads, print_summary, resume,
+    run, set_threads, ResumeArgs, RunArgs, MAX_THREADS_PER_CORE,
 };
 
 use crate::error::{InputError, RunError};

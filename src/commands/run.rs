@@ -161,6 +161,16 @@ pub fn catch_signals() {
     catch_usr1();
 }
 
+/// SIGUSR1 ignored from the first instruction of `main` until a run installs its handler
+/// (`catch_signals`): its default action ends the process, so a request sent while a run
+/// is still reading its scene would kill it. Commands without a run ignore it throughout.
+pub fn ignore_usr1_until_caught() {
+    // SAFETY: setting a signal's disposition to SIG_IGN; no handler runs.
+    unsafe {
+        libc::signal(libc::SIGUSR1, libc::SIG_IGN);
+    }
+}
+
 extern "C" fn on_usr1(_: libc::c_int) {
     // Only an atomic store: async-signal-safe.
     driver::request_checkpoint();
