@@ -236,3 +236,42 @@ fn recommended_method_runs_as_a_base_under_a_shell() {
     );
     assert!(String::from_utf8_lossy(&o.stderr).contains("mesh"));
 }
+
+/// The benchmark's plan where one HMC trajectory does not fit the budget per replica
+/// (pop8+hmc at 500 sweep-equivalents is 62.5 sweeps per replica; 100 leapfrog steps at
+/// 0.7 sweeps each are 70): its floor, one sweep and one trajectory, flagged over budget;
+/// at 0.5 sweeps per step it fits and is not flagged. Decided by the script's own
+/// functions, whatever this machine's measured step cost.
+#[test]
+fn a_trajectory_longer_than_the_budget_is_the_plans_floor_and_flagged() {
+    if !have_python() {
+        return;
+    }
+    let code = r#"
+import sys
+sys.path.insert(0, sys.argv[1])
+import ground_states as gs, ground_states_report as rep
+for c in (0.7, 0.5):
+    s, t, every = gs.plan_sweeps("pop8+hmc", 500, c)
+    r = gs.replicas_of("pop8+hmc")
+    row = dict(kind="run", budget=500, replicas=r, trajectories=t * r, step_cost=c)
+    print(c, s, t, rep.over_budget(row, gs.HMC["steps"]), r * (s + t * gs.HMC["steps"] * c))
+"#;
+    let o = crate::common::command("python3")
+        .args(["-c", code])
+        .arg(Path::new(ROOT).join("scripts"))
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(
+        lines,
+        ["0.7 1 1 True 568.0", "0.5 12 1 False 496.0"],
+        "{out}"
+    );
+}
