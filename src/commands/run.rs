@@ -250,15 +250,14 @@ pub fn print_summary(s: &RunSummary) {
     if let Some(q) = &s.quench {
         for (slot, r) in q.iter().enumerate() {
             println!(
-                "  quench slot {slot}: E/N {:.8} -> {:.8}, max force {:.1e} after {} FIRE steps{}",
+                "  quench slot {slot}: E/N {:.8} -> {:.8}, {}{}",
                 r.energy_before.total() / nv,
                 r.energy_after.total() / nv,
-                r.max_force,
-                r.iterations,
+                crate::driver::describe_quench(r),
                 if r.converged {
                     ""
                 } else {
-                    " (NOT converged: raise sampler.quench_max_iterations)"
+                    " (NOT at a minimum: raise sampler.quench_max_iterations)"
                 }
             );
         }

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::quench::QuenchWatch;
+use super::quench::{QuenchWatch, Quenched};
 use super::replica::{Configurations, MakeReplicas, Replica};
 use crate::io::best::{Best, PopulationRecord};
 use crate::io::writer::Frame;
@@ -70,18 +70,16 @@ pub trait Ensemble: Send {
     /// The term and vertex that make a slot's energy non-finite.
     fn diagnose_non_finite(&self, slot: usize) -> Option<(&'static str, usize)>;
     fn state(&self) -> EnsembleState;
-    /// Relaxes every slot's configuration to its local minimum, in parallel, slot k
-    /// reporting to job k of `watch`. None if the watch stopped it: then no slot changed.
-    fn quench(&mut self, opts: &QuenchOptions, watch: &QuenchWatch) -> Option<Vec<QuenchReport>>;
-    /// Relaxes a copy of a configuration under slot 0's Hamiltonian, reporting to job
-    /// `job` of `watch` (None if stopped).
-    fn quench_copy(
-        &self,
-        best: &Best,
+    /// Relaxes every slot's configuration to its local minimum and, with `best`, a copy
+    /// of that configuration under slot 0's Hamiltonian, all in parallel: slot k reports
+    /// to job k of `watch`, the copy to job `slots()`. None if the watch stopped it: then
+    /// no slot changed.
+    fn quench(
+        &mut self,
         opts: &QuenchOptions,
         watch: &QuenchWatch,
-        job: usize,
-    ) -> Option<(QuenchReport, Vec<[f64; 3]>)>;
+        best: Option<&Best>,
+    ) -> Option<Quenched>;
     /// Fresh energies of every slot.
     fn energies(&self) -> Vec<Energies>;
     /// Displacement moves attempted by all replicas.
@@ -326,42 +324,68 @@ impl Ensemble for VesicleEnsemble {
         }
     }
 
-    fn quench(&mut self, opts: &QuenchOptions, watch: &QuenchWatch) -> Option<Vec<QuenchReport>> {
+    fn quench(
+        &mut self,
+        opts: &QuenchOptions,
+        watch: &QuenchWatch,
+        best: Option<&Best>,
+    ) -> Option<Quenched> {
         let order = self.replica_in_slot().to_vec();
+        let chains = self.chains();
+        // A best configuration that is slot 0's own (an anneal ending at its lowest
+        // energy) would quench to bitwise the same result: quenched once.
+        let same_as_slot0 = best.is_some_and(|b| {
+            let sh = chains[order[0]].shell();
+            b.types == sh.types
+                && b.x.iter().zip(&sh.x).all(|(a, v)| {
+                    a[0].to_bits() == v.x.to_bits()
+                        && a[1].to_bits() == v.y.to_bits()
+                        && a[2].to_bits() == v.z.to_bits()
+                })
+        });
+        let best_to_quench = best.filter(|_| !same_as_slot0);
+        // Each quench is deterministic on its own: the order they run in, and the thread
+        // count, change nothing. The best copy runs beside the slots (a one-chain run's
+        // two quenches take one quench's wall time on two threads).
+        let (quenched, copy) = rayon::join(
+            || -> Option<Vec<(QuenchReport, Shell)>> {
+                order
+                    .par_iter()
+                    .enumerate()
+                    .map(|(job, &rep)| {
+                        let r = chains[rep].quenched(opts, &mut |k, f| watch.observe(job, k, f));
+                        watch.finished(job, r.as_ref().map(|(report, _)| report));
+                        r
+                    })
+                    .collect()
+            },
+            || {
+                best_to_quench.map(|b| {
+                    let job = order.len();
+                    let r =
+                        chains[0].quench_in_slot(0, &b.x, b.types.clone(), opts, &mut |k, f| {
+                            watch.observe(job, k, f)
+                        });
+                    watch.finished(job, r.as_ref().map(|(report, _)| report));
+                    r.map(|(report, shell)| {
+                        (report, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect())
+                    })
+                })
+            },
+        );
+        let (quenched, mut copy) = (quenched?, copy.map_or(Some(None), |c| c.map(Some))?);
+        if same_as_slot0 {
+            let (report, shell) = &quenched[0];
+            watch.finished(order.len(), Some(report));
+            copy = Some((*report, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect()));
+        }
         let chains = self.chains_mut();
-        // Each slot's quench is deterministic on its own: the order they run in, and
-        // the thread count, change nothing.
-        let quenched: Option<Vec<(QuenchReport, Shell)>> = order
-            .par_iter()
-            .enumerate()
-            .map(|(job, &rep)| {
-                let r = chains[rep].quenched(opts, &mut |k, f| watch.observe(job, k, f));
-                watch.finished(job, r.as_ref().map(|(report, _)| report));
-                r
-            })
-            .collect();
         let mut reports = Vec::with_capacity(order.len());
-        for (&rep, (report, sh)) in order.iter().zip(quenched?) {
+        for (&rep, (report, sh)) in order.iter().zip(quenched) {
             chains[rep].set_shell(sh);
             reports.push(report);
         }
-        Some(reports)
-    }
-
-    fn quench_copy(
-        &self,
-        best: &Best,
-        opts: &QuenchOptions,
-        watch: &QuenchWatch,
-        job: usize,
-    ) -> Option<(QuenchReport, Vec<[f64; 3]>)> {
-        let r =
-            self.chains()[0].quench_in_slot(0, &best.x, best.types.clone(), opts, &mut |k, f| {
-                watch.observe(job, k, f)
-            });
-        watch.finished(job, r.as_ref().map(|(report, _)| report));
-        let (report, shell) = r?;
-        Some((report, shell.x.iter().map(|v| [v.x, v.y, v.z]).collect()))
+        Some((reports, copy))
     }
 
     fn energies(&self) -> Vec<Energies> {

@@ -15,6 +15,7 @@ pub mod ensemble;
 mod paths;
 pub mod progress;
 mod quench;
+pub use quench::describe_quench;
 mod replica;
 pub mod resume;
 pub mod triggers;
@@ -414,7 +415,16 @@ fn drive(
     // The final quench: every slot's configuration relaxed to its local minimum, in
     // parallel (each quench is deterministic on its own), and a copy of the best one.
     let quench_opts = QuenchOptions {
+        method: sp.quench_method,
+        smoothing: sp
+            .quench_smoothing
+            .clone()
+            .unwrap_or_else(|| crate::minimize::SMOOTHING.to_vec()),
+        stage_evaluations: sp
+            .quench_stage_evaluations
+            .unwrap_or(crate::minimize::STAGE_EVALUATIONS),
         force_tolerance: sp.quench_tolerance,
+        energy_tolerance: sp.quench_energy_tolerance.unwrap_or(0.0),
         max_iterations: sp.quench_max_iterations,
     };
     let done = c.done;

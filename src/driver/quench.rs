@@ -27,7 +27,7 @@ const NOT_CONVERGED: u8 = 2;
 const STOPPED: u8 = 3;
 
 /// Shared by the quench jobs (slot 0, 1, ..., then the best copy) and the reporter:
-/// each job's FIRE steps and largest force so far, and its state.
+/// each job's steps (FIRE steps or L-BFGS evaluations) and largest force so far, and its state.
 pub struct QuenchWatch {
     steps: Vec<AtomicU64>,
     force: Vec<AtomicU64>,
@@ -53,7 +53,7 @@ impl QuenchWatch {
         }
     }
 
-    /// After each FIRE step of job `job`: records its progress; false asks it to stop.
+    /// After each step of job `job`: records its progress; false asks it to stop.
     pub fn observe(&self, job: usize, steps: u64, max_force: f64) -> bool {
         self.steps[job].store(steps, Ordering::Relaxed);
         self.force[job].store(max_force.to_bits(), Ordering::Relaxed);
@@ -79,15 +79,9 @@ impl QuenchWatch {
         self.state[job].store(state, Ordering::SeqCst);
         if let (true, Some(r)) = (self.log, report) {
             log_line(&format!(
-                "quench {}: {} after {} FIRE steps, max force {:.1e}",
+                "quench {}: {}",
                 self.names[job],
-                if r.converged {
-                    "converged"
-                } else {
-                    "NOT converged"
-                },
-                r.iterations,
-                r.max_force
+                describe_quench(r)
             ));
         }
     }
@@ -116,6 +110,40 @@ impl QuenchWatch {
         }
         (done, steps, force)
     }
+}
+
+/// One line on how a quench ended: its stopping criterion, the measure that rule read,
+/// and its cost.
+pub fn describe_quench(r: &QuenchReport) -> String {
+    use crate::minimize::StopCriterion as C;
+    let why = match r.criterion {
+        C::Force => format!("at a minimum (max force {:.1e})", r.max_subgradient),
+        C::Subgradient => format!(
+            "at a minimum (max subgradient {:.1e}; exact-law max force {:.1e})",
+            r.max_subgradient, r.max_force
+        ),
+        C::Energy => format!(
+            "at a minimum (energy no longer falls; max subgradient {:.1e})",
+            r.max_subgradient
+        ),
+        C::Precision => format!(
+            "at a minimum to floating-point precision (max subgradient {:.1e})",
+            r.max_subgradient
+        ),
+        C::Cap => format!(
+            "stopped at the iteration cap (max force {:.1e})",
+            r.max_subgradient
+        ),
+    };
+    let cost = if r.stages > 1 {
+        format!(
+            "{} gradient evaluations in {} smoothing stages",
+            r.iterations, r.stages
+        )
+    } else {
+        format!("{} steps", r.iterations)
+    };
+    format!("{why}, {cost}")
 }
 
 /// The quench's results: one report per slot, and the best configuration's quenched copy.
@@ -148,9 +176,13 @@ pub(super) fn quench_stage(
     let log = shown && bar.is_none();
     if log {
         log_line(&format!(
-            "quench: {slots} configuration{}{} by FIRE to max force <= {:e}, at most {} steps each",
+            "quench: {slots} configuration{}{} by {} to max force <= {:e}, at most {} steps each",
             if slots == 1 { "" } else { "s" },
             if best.is_some() { " and the best" } else { "" },
+            match opts.method {
+                crate::minimize::QuenchMethod::Fire => "FIRE",
+                crate::minimize::QuenchMethod::Lbfgs => "L-BFGS",
+            },
             opts.force_tolerance,
             opts.max_iterations
         ));
@@ -161,17 +193,7 @@ pub(super) fn quench_stage(
         let w = &watch;
         let bar = bar.as_ref();
         scope.spawn(move || report(w, bar, log, &rx, opts.force_tolerance));
-        let out = (|| {
-            let reports = ens.quench(opts, &watch).ok_or_else(|| watch.halt())?;
-            let copy = match best {
-                Some(b) => Some(
-                    ens.quench_copy(b, opts, &watch, slots)
-                        .ok_or_else(|| watch.halt())?,
-                ),
-                None => None,
-            };
-            Ok((reports, copy))
-        })();
+        let out = ens.quench(opts, &watch, best).ok_or_else(|| watch.halt());
         drop(tx);
         out
     });
@@ -193,7 +215,7 @@ fn report(
     let mut last_line = Instant::now();
     while let Err(crossbeam_channel::RecvTimeoutError::Timeout) = rx.recv_timeout(TICK) {
         let (done, steps, force) = w.summary();
-        let msg = format!("FIRE step {steps}, max force {force:.1e} (to {tol:.0e})");
+        let msg = format!("step {steps}, max force {force:.1e} (to {tol:.0e})");
         if let Some(b) = bar {
             b.set_position(done as u64);
             b.set_message(msg);

@@ -75,6 +75,8 @@ pub fn write_best(file: &hdf5::File, r: &BestRecord) -> hdf5::Result<()> {
         attr(&g, "quench_max_force", q.max_force)?;
         attr(&g, "quench_iterations", q.iterations as i64)?;
         attr(&g, "quench_converged", q.converged as u8)?;
+        attr_str(&g, "quench_criterion", q.criterion.name())?;
+        attr(&g, "quench_max_subgradient", q.max_subgradient)?;
     }
     Ok(())
 }

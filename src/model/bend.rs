@@ -22,6 +22,24 @@ pub trait BendLaw: Send + Sync + Clone + 'static {
     fn with_critical_angle(&self, _deg: f64) -> Option<Self> {
         None
     }
+    /// Whether the penalty has a kink (the quench then minimises a smoothed version).
+    const KINKED: bool = false;
+    /// The penalty smoothed over a width `w` in c (w = 0: exactly `penalty`). Used only
+    /// by the quench, never by the Monte Carlo moves.
+    #[inline(always)]
+    fn smooth_penalty(&self, c: f64, _w: f64) -> f64 {
+        self.penalty(c)
+    }
+    /// d smooth_penalty / d c.
+    #[inline(always)]
+    fn smooth_slope(&self, c: f64, _w: f64) -> f64 {
+        self.slope(c)
+    }
+    /// (smooth_penalty, smooth_slope) at once.
+    #[inline(always)]
+    fn smooth_penalty_slope(&self, c: f64, w: f64) -> (f64, f64) {
+        (self.smooth_penalty(c, w), self.smooth_slope(c, w))
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -71,6 +89,46 @@ impl BendLaw for Critical {
             0.0
         }
     }
+    const KINKED: bool = true;
+    /// max(c, cos_c) replaced by cos_c + w softplus((c - cos_c) / w): above max(c, cos_c)
+    /// by at most w ln 2 (at the kink), smooth, and the exact law as w -> 0.
+    #[inline(always)]
+    fn smooth_penalty(&self, c: f64, w: f64) -> f64 {
+        if w == 0.0 {
+            return self.penalty(c);
+        }
+        self.smooth_penalty_slope(c, w).0
+    }
+    #[inline(always)]
+    fn smooth_slope(&self, c: f64, w: f64) -> f64 {
+        self.smooth_penalty_slope(c, w).1
+    }
+    #[inline(always)]
+    fn smooth_penalty_slope(&self, c: f64, w: f64) -> (f64, f64) {
+        if w == 0.0 {
+            return (self.penalty(c), self.slope(c));
+        }
+        let z = (c - self.cos_theta_c) / w;
+        // Far from the kink (e^-40 < 5e-18, below an ulp of 1): the exact law's values,
+        // without the exponential (most edges, once the width is small).
+        if z.abs() > 40.0 {
+            return if z > 0.0 {
+                (1.0 - c, -1.0)
+            } else {
+                (1.0 - self.cos_theta_c, 0.0)
+            };
+        }
+        // e^-|z| once for both: softplus(z) = max(z, 0) + ln(1 + e^-|z|) and
+        // sigmoid(z) = 1 / (1 + e^-z) (or e^z / (1 + e^z) for z < 0), without overflow.
+        let e = (-z.abs()).exp();
+        let softplus = z.max(0.0) + e.ln_1p();
+        let sigmoid = if z >= 0.0 {
+            1.0 / (1.0 + e)
+        } else {
+            e / (1.0 + e)
+        };
+        (1.0 - self.cos_theta_c - w * softplus, -sigmoid)
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -89,18 +147,88 @@ fn spoke_cos(mesh: &Mesh, s: &Shell, v: usize, k: usize) -> f64 {
     )
 }
 
-impl<M: Material, L: BendLaw> Term<M> for Bend<L> {
-    const NAME: &'static str = "bend";
-
-    fn total(&self, mesh: &Mesh, s: &Shell, m: &M) -> f64 {
+impl<L: BendLaw> Bend<L> {
+    fn total_with<M: Material>(&self, mesh: &Mesh, s: &Shell, m: &M, w: f64) -> f64 {
         mesh.edges
             .iter()
             .zip(&mesh.edge_triangles)
             .map(|(&[a, b], &[ti, tj])| {
                 let c = dot(&s.normals[ti as usize], &s.normals[tj as usize]);
-                m.kappa_edge(s.types[a as usize], s.types[b as usize]) * self.0.penalty(c)
+                m.kappa_edge(s.types[a as usize], s.types[b as usize]) * self.0.smooth_penalty(c, w)
             })
             .sum()
+    }
+
+    /// Adds the gradient of the energy smoothed over `w` and returns that energy.
+    fn gradient_with<M: Material>(
+        &self,
+        mesh: &Mesh,
+        s: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        dn: &mut [Vec3],
+        w: f64,
+    ) -> f64 {
+        // dE/dn for every triangle normal, then through n = m/|m| to the corners.
+        dn.iter_mut().for_each(|g| *g = Vec3::zeros());
+        let mut energy = 0.0;
+        for (&[a, b], &[ti, tj]) in mesh.edges.iter().zip(&mesh.edge_triangles) {
+            let (ni, nj) = (s.normals[ti as usize], s.normals[tj as usize]);
+            let kappa = m.kappa_edge(s.types[a as usize], s.types[b as usize]);
+            let (penalty, slope) = self.0.smooth_penalty_slope(ni.dot(&nj), w);
+            energy += kappa * penalty;
+            let k = kappa * slope;
+            dn[ti as usize] += nj * k;
+            dn[tj as usize] += ni * k;
+        }
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            let [a, b, c] = tri.map(|i| i as usize);
+            let (xa, xb, xc) = (s.x[a], s.x[b], s.x[c]);
+            let area2 = (xb - xa).cross(&(xc - xa)).norm();
+            let n = s.normals[t];
+            let h = (dn[t] - n * n.dot(&dn[t])) / area2;
+            grad[a] += (xb - xc).cross(&h);
+            grad[b] += (xc - xa).cross(&h);
+            grad[c] += (xa - xb).cross(&h);
+        }
+        energy
+    }
+}
+
+impl<M: Material, L: BendLaw> Term<M> for Bend<L> {
+    const NAME: &'static str = "bend";
+    const KINKED: bool = L::KINKED;
+
+    fn total(&self, mesh: &Mesh, s: &Shell, m: &M) -> f64 {
+        self.total_with(mesh, s, m, 0.0)
+    }
+
+    fn total_smoothed(&self, mesh: &Mesh, s: &Shell, m: &M, w: f64) -> f64 {
+        self.total_with(mesh, s, m, w)
+    }
+
+    fn add_gradient_smoothed(
+        &self,
+        mesh: &Mesh,
+        s: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        w: f64,
+    ) {
+        self.gradient_with(mesh, s, m, grad, scratch, w);
+    }
+
+    fn add_energy_gradient_smoothed(
+        &self,
+        mesh: &Mesh,
+        s: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        w: f64,
+    ) -> f64 {
+        self.gradient_with(mesh, s, m, grad, scratch, w)
     }
 
     #[inline(always)]
@@ -157,24 +285,6 @@ impl<M: Material, L: BendLaw> Term<M> for Bend<L> {
         }
     }
     fn add_gradient(&self, mesh: &Mesh, s: &Shell, m: &M, grad: &mut [Vec3], dn: &mut [Vec3]) {
-        // dE/dn for every triangle normal, then through n = m/|m| to the corners.
-        dn.iter_mut().for_each(|g| *g = Vec3::zeros());
-        for (&[a, b], &[ti, tj]) in mesh.edges.iter().zip(&mesh.edge_triangles) {
-            let (ni, nj) = (s.normals[ti as usize], s.normals[tj as usize]);
-            let k =
-                m.kappa_edge(s.types[a as usize], s.types[b as usize]) * self.0.slope(ni.dot(&nj));
-            dn[ti as usize] += nj * k;
-            dn[tj as usize] += ni * k;
-        }
-        for (t, tri) in mesh.triangles.iter().enumerate() {
-            let [a, b, c] = tri.map(|i| i as usize);
-            let (xa, xb, xc) = (s.x[a], s.x[b], s.x[c]);
-            let area2 = (xb - xa).cross(&(xc - xa)).norm();
-            let n = s.normals[t];
-            let h = (dn[t] - n * n.dot(&dn[t])) / area2;
-            grad[a] += (xb - xc).cross(&h);
-            grad[b] += (xc - xa).cross(&h);
-            grad[c] += (xa - xb).cross(&h);
-        }
+        self.gradient_with(mesh, s, m, grad, dn, 0.0);
     }
 }

@@ -247,16 +247,76 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Model<M, B, L, P> {
 
     /// dE/dx of every position-dependent term; `scratch` needs one entry per triangle.
     pub fn gradient(&self, s: &Shell, grad: &mut [Vec3], scratch: &mut Vec<Vec3>) {
+        self.gradient_smoothed(s, 0.0, grad, scratch)
+    }
+
+    /// Whether some term has kinks (critical-angle bending).
+    pub fn kinked(&self) -> bool {
+        B::KINKED || L::KINKED || P::KINKED
+    }
+
+    /// The energies with every kinked term smoothed over width `w` (w = 0: `energies`).
+    pub fn energies_smoothed(&self, s: &Shell, w: f64) -> Energies {
+        let (mesh, m) = (&*self.mesh, &self.material);
+        Energies {
+            stretch: Stretch.total(mesh, s, m),
+            bend: self.bend.total_smoothed(mesh, s, m, w),
+            line_tension: self.line_tension.total_smoothed(mesh, s, m, w),
+            pressure: self.pressure.total_smoothed(mesh, s, m, w),
+        }
+    }
+
+    /// `energies_smoothed(s, w)` and its gradient into `grad` in one pass where the terms
+    /// allow (the quench's evaluation); `scratch` needs one entry per triangle.
+    pub fn energy_gradient_smoothed(
+        &self,
+        s: &Shell,
+        w: f64,
+        grad: &mut [Vec3],
+        scratch: &mut Vec<Vec3>,
+    ) -> Energies {
+        let (mesh, m) = (&*self.mesh, &self.material);
+        scratch.resize(mesh.triangles.len(), Vec3::zeros());
+        grad.iter_mut().for_each(|g| *g = Vec3::zeros());
+        let stretch = Stretch.add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w);
+        let bend = self
+            .bend
+            .add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w);
+        let line_tension = if L::POSITIONAL {
+            self.line_tension
+                .add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w)
+        } else {
+            self.line_tension.total_smoothed(mesh, s, m, w)
+        };
+        let pressure = if P::POSITIONAL {
+            self.pressure
+                .add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w)
+        } else {
+            self.pressure.total_smoothed(mesh, s, m, w)
+        };
+        Energies {
+            stretch,
+            bend,
+            line_tension,
+            pressure,
+        }
+    }
+
+    /// The gradient of `energies_smoothed(s, w)`; `scratch` needs one entry per triangle.
+    pub fn gradient_smoothed(&self, s: &Shell, w: f64, grad: &mut [Vec3], scratch: &mut Vec<Vec3>) {
         let (mesh, m) = (&*self.mesh, &self.material);
         scratch.resize(mesh.triangles.len(), Vec3::zeros());
         grad.iter_mut().for_each(|g| *g = Vec3::zeros());
         Stretch.add_gradient(mesh, s, m, grad, scratch);
-        self.bend.add_gradient(mesh, s, m, grad, scratch);
+        self.bend
+            .add_gradient_smoothed(mesh, s, m, grad, scratch, w);
         if L::POSITIONAL {
-            self.line_tension.add_gradient(mesh, s, m, grad, scratch);
+            self.line_tension
+                .add_gradient_smoothed(mesh, s, m, grad, scratch, w);
         }
         if P::POSITIONAL {
-            self.pressure.add_gradient(mesh, s, m, grad, scratch);
+            self.pressure
+                .add_gradient_smoothed(mesh, s, m, grad, scratch, w);
         }
     }
 }

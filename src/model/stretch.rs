@@ -59,6 +59,29 @@ impl<M: Material> Term<M> for Stretch {
         de
     }
 
+    fn add_energy_gradient_smoothed(
+        &self,
+        mesh: &Mesh,
+        s: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        _: &mut [Vec3],
+        _: f64,
+    ) -> f64 {
+        let mut e = 0.0;
+        for &[a, b] in &mesh.edges {
+            let (a, b) = (a as usize, b as usize);
+            let r = s.x[a] - s.x[b];
+            let l = r.norm();
+            let eps = m.eps_edge(s.types[a], s.types[b]);
+            e += spring(eps, l);
+            let f = eps * (l - 1.0) / l;
+            grad[a] += r * f;
+            grad[b] -= r * f;
+        }
+        e
+    }
+
     fn add_gradient(&self, mesh: &Mesh, s: &Shell, m: &M, grad: &mut [Vec3], _: &mut [Vec3]) {
         for &[a, b] in &mesh.edges {
             let (a, b) = (a as usize, b as usize);

@@ -46,6 +46,38 @@ pub trait Term<M: Material>: Send + Sync + Clone + 'static {
         grad: &mut [Vec3],
         scratch: &mut [Vec3],
     );
+    /// Whether the term has kinks (critical-angle saturation): the quench then minimises
+    /// it smoothed (`total_smoothed`, `add_gradient_smoothed`) with the width shrinking.
+    const KINKED: bool = false;
+    /// The term smoothed over width `w` (w = 0, and every smooth term: `total`).
+    fn total_smoothed(&self, mesh: &Mesh, shell: &Shell, m: &M, _w: f64) -> f64 {
+        self.total(mesh, shell, m)
+    }
+    /// The gradient of `total_smoothed`.
+    fn add_gradient_smoothed(
+        &self,
+        mesh: &Mesh,
+        shell: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        _w: f64,
+    ) {
+        self.add_gradient(mesh, shell, m, grad, scratch)
+    }
+    /// `total_smoothed` and `add_gradient_smoothed` at once (one pass where the term can).
+    fn add_energy_gradient_smoothed(
+        &self,
+        mesh: &Mesh,
+        shell: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        w: f64,
+    ) -> f64 {
+        self.add_gradient_smoothed(mesh, shell, m, grad, scratch, w);
+        self.total_smoothed(mesh, shell, m, w)
+    }
     /// This term with `p` set to `value`, if the term has that parameter.
     fn with_parameter(&self, _p: Parameter, _value: f64) -> Option<Self> {
         None

@@ -35,6 +35,9 @@ pub(super) fn default_step() -> f64 {
 pub(super) fn default_quench_tolerance() -> f64 {
     1e-6
 }
+pub(super) fn default_quench_energy_tolerance() -> f64 {
+    1e-12
+}
 pub(super) fn default_quench_max_iterations() -> u64 {
     100_000
 }

@@ -62,6 +62,10 @@ pub fn parse_stored(path: &Path, text: &str) -> Result<LoadedScene, InputError> 
         sampler
             .entry("order")
             .or_insert_with(|| toml::Value::String("random".into()));
+        // Stored before the L-BFGS quench existed: FIRE, the quench they ran.
+        sampler
+            .entry("quench_method")
+            .or_insert_with(|| toml::Value::String("fire".into()));
     }
     parse_table(path, table, &[])
 }

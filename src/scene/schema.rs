@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::defaults::*;
 use super::forms::{opt_table, opt_tables, table};
 pub use crate::mc::SweepOrder;
+pub use crate::minimize::QuenchMethod;
 use crate::sampler::schedule::ScheduleKind;
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -251,8 +252,24 @@ pub struct SamplerSpec {
     pub quench: bool,
     /// Quench: stop once the largest per-vertex force |dE/dx_i| is at most this.
     pub quench_tolerance: f64,
-    /// Quench: FIRE steps allowed per configuration.
+    /// Quench: a safety cap per configuration (FIRE steps, or L-BFGS gradient evaluations).
     pub quench_max_iterations: u64,
+    /// Quench: the minimiser. Written into the resolved scene only when not FIRE, so that
+    /// scenes stored before the key existed (FIRE then) resolve to the same text.
+    #[serde(skip_serializing_if = "QuenchMethod::is_fire")]
+    pub quench_method: QuenchMethod,
+    /// Quench (L-BFGS): also at a minimum once the energy fell by at most this fraction
+    /// over the last iterations. Stored only when the method is L-BFGS.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub quench_energy_tolerance: Option<f64>,
+    /// Quench (L-BFGS, critical-angle bending): the smoothing widths of the stages
+    /// (default `minimize::SMOOTHING`); stored only when given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub quench_smoothing: Option<Vec<f64>>,
+    /// Quench (L-BFGS, critical-angle bending): gradient evaluations per stage but the last
+    /// (default `minimize::STAGE_EVALUATIONS`); stored only when given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub quench_stage_evaluations: Option<u64>,
     /// Anneal: independent restarts; tempering: slots; population: population size.
     pub replicas: usize,
     pub t_min: f64,
@@ -341,6 +358,14 @@ struct SamplerInput {
     #[serde(default = "default_quench_max_iterations")]
     quench_max_iterations: u64,
     #[serde(default)]
+    quench_method: QuenchMethod,
+    #[serde(default)]
+    quench_energy_tolerance: Option<f64>,
+    #[serde(default)]
+    quench_smoothing: Option<Vec<f64>>,
+    #[serde(default)]
+    quench_stage_evaluations: Option<u64>,
+    #[serde(default)]
     replicas: Option<usize>,
     #[serde(default = "default_t_min")]
     t_min: f64,
@@ -385,6 +410,17 @@ impl From<SamplerInput> for SamplerSpec {
             quench: i.quench,
             quench_tolerance: i.quench_tolerance,
             quench_max_iterations: i.quench_max_iterations,
+            quench_method: i.quench_method,
+            // Filled in for L-BFGS so that the stored scene says it; FIRE has no such rule.
+            quench_energy_tolerance: match i.quench_method {
+                QuenchMethod::Lbfgs => Some(
+                    i.quench_energy_tolerance
+                        .unwrap_or_else(default_quench_energy_tolerance),
+                ),
+                QuenchMethod::Fire => i.quench_energy_tolerance,
+            },
+            quench_smoothing: i.quench_smoothing,
+            quench_stage_evaluations: i.quench_stage_evaluations,
             replicas,
             t_min: i.t_min,
             t_max: i.t_max,

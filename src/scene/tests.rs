@@ -248,3 +248,35 @@ fn shipped_scenes_read_and_their_stored_text_is_a_fixed_point() {
     }
     assert!(n >= 5, "only {n} scenes in runs/");
 }
+
+/// New scenes quench by L-BFGS and store it with its energy tolerance; scenes stored
+/// before the key existed read back as FIRE (the quench they ran), with no energy rule.
+#[test]
+fn new_scenes_quench_by_lbfgs_and_old_ones_by_fire() {
+    use crate::minimize::QuenchMethod;
+    let s = ok(SMALL);
+    assert_eq!(s.sampler.quench_method, QuenchMethod::Lbfgs);
+    assert_eq!(s.sampler.quench_energy_tolerance, Some(1e-12));
+    let text = s.to_toml();
+    assert!(text.contains("quench_method = \"lbfgs\"\n"), "{text}");
+    let back = parse_stored(Path::new("OUT.h5:/scene"), &text)
+        .unwrap()
+        .scene;
+    assert_eq!(back, s);
+    // A stored scene without the key: FIRE, no tolerance, and the same text back.
+    let old: String = text
+        .lines()
+        .filter(|l| !l.starts_with("quench_method") && !l.starts_with("quench_energy_tolerance"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(old.len() < text.len());
+    let back = parse_stored(Path::new("OUT.h5:/scene"), &old)
+        .unwrap()
+        .scene;
+    assert_eq!(back.sampler.quench_method, QuenchMethod::Fire);
+    assert_eq!(back.sampler.quench_energy_tolerance, None);
+    assert_eq!(back.to_toml(), old);
+    let fire = ok(&format!("{SMALL}[sampler]\nquench_method = \"fire\"\n"));
+    assert_eq!(fire.sampler.quench_energy_tolerance, None);
+    assert!(!fire.to_toml().contains("quench_method") && !fire.to_toml().contains("quench_energy"));
+}

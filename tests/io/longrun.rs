@@ -130,11 +130,12 @@ fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() 
     let dir = tempfile::tempdir().unwrap();
     let mut iterations = 4000;
     loop {
-        // A tolerance below rounding: every quench runs to its step limit.
+        // A tolerance below rounding: every FIRE quench runs to its step limit (L-BFGS
+        // would stop at the precision floor, far sooner).
         let text = format!("{CONSTANT}\n",).replace(
             "quench = true",
             &format!(
-                "quench = true\nquench_tolerance = 1e-18\nquench_max_iterations = {iterations}"
+                "quench = true\nquench_method = \"fire\"\nquench_tolerance = 1e-18\nquench_max_iterations = {iterations}"
             ),
         );
         let scene = write_scene(dir.path(), "q.toml", &text);
@@ -176,7 +177,10 @@ fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() 
             .unwrap();
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         let err = String::from_utf8_lossy(&r.stderr);
-        assert!(err.contains("quench slot 0: NOT converged after"), "{err}");
+        assert!(
+            err.contains("quench slot 0: stopped at the iteration cap"),
+            "{err}"
+        );
         assert_same_datasets(&whole, &out, "after SIGTERM in the quench and resume");
         break;
     }

@@ -29,6 +29,7 @@ fn low_temperature_energy_follows_equipartition() {
         &QuenchOptions {
             force_tolerance: 1e-11,
             max_iterations: 200_000,
+            ..QuenchOptions::default()
         },
     );
     assert!(q.converged, "{q:?}");

@@ -48,6 +48,7 @@ fn minimum(model: &SmoothModel) -> (Shell, f64) {
         &QuenchOptions {
             force_tolerance: 1e-11,
             max_iterations: 200_000,
+            ..QuenchOptions::default()
         },
     );
     assert!(q.converged, "{q:?}");

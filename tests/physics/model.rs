@@ -367,3 +367,112 @@ fn non_finite_energies_are_never_accepted_and_are_diagnosed() {
     s.x[5].x = f64::NAN;
     assert_eq!(model.diagnose_non_finite(&s), Some(("positions", 5)));
 }
+
+/// The quench's smoothed energy: its gradient against central finite differences of
+/// `energies_smoothed` at several widths, the fused evaluation equal to the separate one,
+/// the smoothing below the exact penalty by at most w ln 2 per unit rigidity, and w = 0
+/// the exact energy and gradient bit for bit.
+#[test]
+fn smoothed_critical_energy_has_the_right_gradient_and_bounds() {
+    let mesh = Arc::new(Mesh::icosadeltahedron(4, 2));
+    for seed in 1..4 {
+        let s = random_shell(&mesh, seed, 0.1, 3);
+        let model = Model::new(
+            mesh.clone(),
+            typed3(),
+            Bend(Critical::from_degrees(9.0)),
+            LineTension { gamma: 0.5 },
+            Pressure { p: -0.2 },
+        );
+        assert!(model.kinked());
+        let n = s.x.len();
+        let (mut g, mut g2, mut scratch) =
+            (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n], Vec::new());
+        for w in [1e-2, 1e-3, 1e-4] {
+            model.gradient_smoothed(&s, w, &mut g, &mut scratch);
+            let fused = model.energy_gradient_smoothed(&s, w, &mut g2, &mut scratch);
+            let apart = model.energies_smoothed(&s, w);
+            for k in 0..4 {
+                let (a, b) = (fused.values()[k], apart.values()[k]);
+                assert!(
+                    (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+                    "{}: {a} vs {b}",
+                    TERM_NAMES[k]
+                );
+            }
+            for (a, b) in g.iter().zip(&g2) {
+                assert!((a - b).norm() <= 1e-12 * b.norm().max(1.0));
+            }
+            // Below the exact bending by at most w ln 2 on every edge.
+            let exact = model.energies(&s);
+            let kappa_sum: f64 = mesh
+                .edges
+                .iter()
+                .map(|&[a, b]| typed3().kappa_edge(s.types[a as usize], s.types[b as usize]))
+                .sum();
+            assert!(apart.bend <= exact.bend + 1e-12);
+            assert!(exact.bend - apart.bend <= w * 2f64.ln() * kappa_sum + 1e-12);
+            assert_eq!(
+                (apart.stretch, apart.line_tension, apart.pressure),
+                (exact.stretch, exact.line_tension, exact.pressure)
+            );
+            // Central differences: the step well inside the smoothing width's scale.
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let h = 1e-7;
+            let gmax = g.iter().map(|v| v.amax()).fold(0.0, f64::max);
+            for _ in 0..30 {
+                let v = rng.random_range(0..n);
+                for c in 0..3 {
+                    let e_at = |d: f64| {
+                        let mut t = s.clone();
+                        t.x[v][c] += d;
+                        t.refresh_normals(&mesh);
+                        model.energies_smoothed(&t, w).total()
+                    };
+                    let fd = (e_at(h) - e_at(-h)) / (2.0 * h);
+                    assert!(
+                        (fd - g[v][c]).abs() <= 1e-5 * gmax.max(1e-3),
+                        "w {w}: dE/dx[{v}][{c}] analytic {} vs {fd}",
+                        g[v][c]
+                    );
+                }
+            }
+        }
+        model.gradient_smoothed(&s, 0.0, &mut g, &mut scratch);
+        model.gradient(&s, &mut g2, &mut scratch);
+        assert_eq!(g, g2);
+        assert_eq!(model.energies_smoothed(&s, 0.0), model.energies(&s));
+        // Smooth models are not kinked, and their smoothed energy is the energy.
+        let sn = Model::new(mesh.clone(), typed3(), Bend(SeungNelson), Absent, Absent);
+        assert!(!sn.kinked());
+        assert_eq!(sn.energies_smoothed(&s, 1e-3), sn.energies(&s));
+    }
+}
+
+/// The smoothed law itself: at most w ln 2 below the exact penalty (at the kink), equal
+/// to it far from the kink, its slope between the one-sided slopes, and no overflow for
+/// widths down to 1e-300.
+#[test]
+fn smoothed_law_is_bounded_and_overflow_free() {
+    let law = Critical::from_degrees(4.0);
+    let cc = law.cos_theta_c;
+    for w in [1e-2, 1e-5, 1e-300] {
+        for dc in [-0.5, -1e-3, -1e-6, 0.0, 1e-6, 1e-3, 0.5] {
+            let c = (cc + dc).clamp(-1.0, 1.0);
+            let (p, s) = law.smooth_penalty_slope(c, w);
+            let exact = law.penalty(c);
+            assert!(p.is_finite() && s.is_finite(), "w {w} dc {dc}: {p} {s}");
+            assert!(
+                p <= exact + 1e-15 && exact - p <= w * 2f64.ln() + 1e-15,
+                "w {w} dc {dc}"
+            );
+            assert!((-1.0..=0.0).contains(&s));
+            if dc.abs() > 50.0 * w {
+                assert!(
+                    (p - exact).abs() <= 1e-15 && s == law.slope(c),
+                    "w {w} dc {dc}: {p} vs {exact}, slope {s}"
+                );
+            }
+        }
+    }
+}

@@ -167,6 +167,7 @@ fn every_order_follows_equipartition_in_mean_and_variance() {
         &QuenchOptions {
             force_tolerance: 1e-11,
             max_iterations: 200_000,
+            ..QuenchOptions::default()
         },
     );
     assert!(q.converged, "{q:?}");

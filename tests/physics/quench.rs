@@ -1,5 +1,7 @@
-//! The FIRE quench: it never raises the energy, it converges on a buckled shell, and
-//! what it finds is a local minimum (kicked and re-quenched, it comes back).
+//! The quench (L-BFGS, with smoothing on kinked energies, and FIRE): it never raises the
+//! energy, it converges on a buckled shell, what it finds is a local minimum (kicked and
+//! re-quenched, it comes back; no direction lowers a critical-angle minimum), the two
+//! methods agree on a smooth energy, and every stop is recorded with its criterion.
 
 use std::sync::{Arc, OnceLock};
 use std::time::Instant;
@@ -8,7 +10,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use vesica::mesh::{centroid, Mesh, Vec3};
-use vesica::minimize::{quench, QuenchOptions, QuenchReport};
+use vesica::minimize::{
+    quench, quench_watched, QuenchMethod, QuenchOptions, QuenchReport, StopCriterion,
+};
 use vesica::model::{
     Absent, Bend, Critical, LineTension, Material, Model, Pressure, SeungNelson, Term, Typed,
     Uniform,
@@ -67,7 +71,19 @@ fn checked_quench<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
         "reported energy is the returned shell's"
     );
     assert!(r.iterations <= opts.max_iterations);
-    assert_eq!(r.converged, r.max_force <= opts.force_tolerance);
+    assert_eq!(r.converged, r.criterion != StopCriterion::Cap);
+    if matches!(
+        r.criterion,
+        StopCriterion::Force | StopCriterion::Subgradient
+    ) {
+        assert!(r.max_subgradient <= opts.force_tolerance, "{r:?}");
+    }
+    if r.criterion == StopCriterion::Force {
+        assert_eq!(r.max_subgradient, r.max_force);
+    }
+    if opts.method == QuenchMethod::Fire || !model.kinked() {
+        assert_eq!(r.max_subgradient, r.max_force, "{r:?}");
+    }
     assert!(
         r.energy_after.total() <= r.energy_before.total(),
         "quench raised the energy: {} -> {} after {} iterations",
@@ -84,11 +100,24 @@ fn never_raises<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     s: &Shell,
     what: &str,
 ) {
+    for method in [QuenchMethod::Fire, QuenchMethod::Lbfgs] {
+        never_raises_by(model, s, &format!("{what}, {}", method.name()), method);
+    }
+}
+
+fn never_raises_by<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
+    model: &Model<M, B, L, P>,
+    s: &Shell,
+    what: &str,
+    method: QuenchMethod,
+) {
     let mut last = f64::INFINITY;
     for max_iterations in [0, 1, 3, 7, 20, 60, 200, 3000] {
         let opts = QuenchOptions {
+            method,
             force_tolerance: 1e-7,
             max_iterations,
+            ..QuenchOptions::default()
         };
         let (_, r) = checked_quench(model, s, &opts);
         if max_iterations == 0 {
@@ -102,7 +131,8 @@ fn never_raises<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
                 r.max_force,
                 r.iterations
             );
-            assert!(r.energy_after.total() < last.min(r.energy_before.total()));
+            assert!(r.energy_after.total() < r.energy_before.total());
+            assert!(r.energy_after.total() <= last);
         }
         last = r.energy_after.total();
     }
@@ -149,7 +179,7 @@ fn quench_never_raises_the_energy() {
 /// Every budget from 0 to 400 steps on a small shell, so that some stop just after
 /// FIRE has stepped uphill (the case the best-configuration tracking is for).
 #[test]
-fn quench_never_raises_the_energy_whatever_the_budget() {
+fn fire_never_raises_the_energy_whatever_the_budget() {
     let mesh = Arc::new(Mesh::icosadeltahedron(3, 2));
     let s = noisy_shell(&mesh, 5, 0.1, 2);
     let model = Model::new(
@@ -167,8 +197,11 @@ fn quench_never_raises_the_energy_whatever_the_budget() {
             &model,
             &s,
             &QuenchOptions {
+                method: QuenchMethod::Fire,
                 force_tolerance: 1e-9,
                 max_iterations,
+                energy_tolerance: 0.0,
+                ..QuenchOptions::default()
             },
         );
         assert!(
@@ -191,14 +224,80 @@ fn quench_is_bitwise_deterministic() {
         LineTension { gamma: 0.5 },
         Absent,
     );
-    let opts = QuenchOptions {
-        force_tolerance: 1e-9,
-        max_iterations: 500,
-    };
-    let (a, ra) = checked_quench(&model, &s, &opts);
-    let (b, rb) = checked_quench(&model, &s, &opts);
-    assert_eq!(a, b);
-    assert_eq!(ra, rb);
+    for method in [QuenchMethod::Fire, QuenchMethod::Lbfgs] {
+        for kinked in [false, true] {
+            let opts = QuenchOptions {
+                method,
+                force_tolerance: 1e-9,
+                max_iterations: 500,
+                ..QuenchOptions::default()
+            };
+            let (a, ra, b, rb) = if kinked {
+                let m = Model::new(
+                    model.mesh.clone(),
+                    model.material.clone(),
+                    Bend(Critical::from_degrees(8.0)),
+                    LineTension { gamma: 0.5 },
+                    Absent,
+                );
+                let (a, ra) = checked_quench(&m, &s, &opts);
+                let (b, rb) = checked_quench(&m, &s, &opts);
+                (a, ra, b, rb)
+            } else {
+                let (a, ra) = checked_quench(&model, &s, &opts);
+                let (b, rb) = checked_quench(&model, &s, &opts);
+                (a, ra, b, rb)
+            };
+            assert_eq!(a, b);
+            assert_eq!(ra, rb);
+        }
+    }
+}
+
+/// A watcher that says stop gives None at once; one that only watches changes nothing.
+#[test]
+fn a_watched_quench_stops_when_told_and_is_otherwise_unchanged() {
+    let mesh = Arc::new(Mesh::icosadeltahedron(3, 2));
+    let s = noisy_shell(&mesh, 4, 0.1, 1);
+    let model = Model::new(
+        mesh,
+        Uniform::new(2.0, 0.3),
+        Bend(Critical::from_degrees(6.0)),
+        Absent,
+        Absent,
+    );
+    for method in [QuenchMethod::Fire, QuenchMethod::Lbfgs] {
+        let opts = QuenchOptions {
+            method,
+            max_iterations: 2000,
+            ..QuenchOptions::default()
+        };
+        let (plain, r) = checked_quench(&model, &s, &opts);
+        let mut calls = 0u64;
+        let mut w = s.clone();
+        let watched = quench_watched(&model, &mut w, &opts, |_, f| {
+            calls += 1;
+            assert!(f.is_finite());
+            true
+        })
+        .unwrap();
+        assert_eq!((w, watched), (plain, r));
+        assert!(calls >= 2, "{calls} calls");
+        for stop_at in [1u64, 2, 10] {
+            let mut n = 0;
+            let mut w = s.clone();
+            let out = quench_watched(&model, &mut w, &opts, |_, _| {
+                n += 1;
+                n < stop_at
+            });
+            assert!(
+                out.is_none(),
+                "{}: not stopped at call {stop_at}",
+                method.name()
+            );
+            assert_eq!(n, stop_at);
+        }
+    }
 }
 
 type Buckling = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;
@@ -213,7 +312,7 @@ fn buckled() -> &'static (Buckling, Shell, Shell, QuenchReport) {
         let model = Model::new(mesh.clone(), Uniform::new(2.0, kappa), Bend(SeungNelson), Absent, Absent);
         let mut rng = ChaCha8Rng::seed_from_u64(3500);
         let start = Shell::new(&mesh, perturbed(&mesh.positions, &mut rng, 1e-3), vec![0; mesh.n_vertices()]);
-        let opts = QuenchOptions { force_tolerance: 1e-6, max_iterations: 200_000 };
+        let opts = QuenchOptions { force_tolerance: 1e-6, max_iterations: 200_000, ..QuenchOptions::default() };
         let t = Instant::now();
         let (q, r) = checked_quench(&model, &start, &opts);
         println!(
@@ -262,6 +361,7 @@ fn quenched_shell_is_a_local_minimum() {
     let opts = QuenchOptions {
         force_tolerance: 1e-9,
         max_iterations: 200_000,
+        ..QuenchOptions::default()
     };
     let (bottom, rb) = checked_quench(model, q, &opts);
     assert!(rb.converged);
@@ -299,6 +399,84 @@ fn quenched_shell_is_a_local_minimum() {
         assert!(
             rel.abs() <= REL_TOL,
             "came back to {e}, not {e_min} (relative {rel:e})"
+        );
+    }
+}
+
+/// FIRE and L-BFGS on the (12,3) Seung-Nelson shell at gamma 3500 from the same start:
+/// the same minimum to 1e-10 relative (the bar the FIRE quench was held to).
+#[test]
+fn fire_and_lbfgs_find_the_same_smooth_minimum() {
+    let (model, _, q, _) = buckled();
+    let tight = |method| QuenchOptions {
+        method,
+        force_tolerance: 1e-9,
+        max_iterations: 200_000,
+        ..QuenchOptions::default()
+    };
+    let (_, rl) = checked_quench(model, q, &tight(QuenchMethod::Lbfgs));
+    let (_, rf) = checked_quench(model, q, &tight(QuenchMethod::Fire));
+    let (el, ef) = (rl.energy_after.total(), rf.energy_after.total());
+    println!(
+        "L-BFGS {el:.15} ({} evaluations, {}), FIRE {ef:.15} ({} steps)",
+        rl.iterations,
+        rl.criterion.name(),
+        rf.iterations
+    );
+    assert!(rl.converged && rf.converged);
+    assert!((el - ef).abs() <= 1e-10 * ef.abs(), "{el} vs {ef}");
+}
+
+/// A small critical-angle shell (gamma 800, theta_c 4 degrees, the benchmark's), buckled
+/// from noisy spheres: the smoothing L-BFGS quench stops by a rule that means a minimum,
+/// never above FIRE's result, and kicked and re-quenched it comes back no higher (to
+/// 1e-7 relative): what it returns is a minimum of the exact energy, not a point on the
+/// way.
+#[test]
+fn critical_angle_quench_reaches_a_minimum_no_higher_than_fire() {
+    let mesh = Arc::new(Mesh::icosadeltahedron(5, 2));
+    let kappa = Continuum::kappa_for_gamma(2.0, 800.0, mesh.radius);
+    let model = Model::new(
+        mesh.clone(),
+        Uniform::new(2.0, kappa),
+        Bend(Critical::from_degrees(4.0)),
+        Absent,
+        Absent,
+    );
+    for seed in 1..4 {
+        let s = noisy_shell(&mesh, seed, 0.08, 1);
+        let fire = QuenchOptions {
+            method: QuenchMethod::Fire,
+            max_iterations: 100_000,
+            energy_tolerance: 0.0,
+            ..QuenchOptions::default()
+        };
+        let (_, rf) = checked_quench(&model, &s, &fire);
+        let (q, rl) = checked_quench(&model, &s, &QuenchOptions::default());
+        let (el, ef) = (rl.energy_after.total(), rf.energy_after.total());
+        println!(
+            "seed {seed}: E {:.6e} -> L-BFGS {el:.8e} ({} evaluations, {} stages, {}, max subgradient {:.1e}) / FIRE {ef:.8e} ({} steps, {})",
+            rl.energy_before.total(), rl.iterations, rl.stages, rl.criterion.name(), rl.max_subgradient, rf.iterations, rf.criterion.name()
+        );
+        assert!(rl.converged, "{rl:?}");
+        assert!(rl.stages as usize >= vesica::minimize::SMOOTHING.len());
+        assert!(
+            el <= ef * (1.0 + 1e-9),
+            "seed {seed}: L-BFGS {el} above FIRE {ef}"
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+        let kicked = Shell::new(&mesh, perturbed(&q.x, &mut rng, 1e-4), q.types.clone());
+        let (_, rk) = checked_quench(&model, &kicked, &QuenchOptions::default());
+        let ek = rk.energy_after.total();
+        println!(
+            "  kicked: {:.8e} -> {ek:.8e} ({})",
+            rk.energy_before.total(),
+            rk.criterion.name()
+        );
+        assert!(rk.energy_before.total() > el);
+        assert!(
+            ek <= el * (1.0 + 1e-7),
+            "seed {seed}: came back to {ek}, above {el}"
         );
     }
 }

@@ -118,6 +118,10 @@ pub struct SlotInfo {
     /// Before the final quench, per vertex (complete runs with a quench).
     pub before_quench_per_vertex: Option<f64>,
     pub quench_converged: Option<bool>,
+    /// What stopped the quench (`/quench/criterion`: force, subgradient, energy,
+    /// precision or cap) and the measure its rule read; absent in files before it.
+    pub quench_criterion: Option<String>,
+    pub quench_max_subgradient: Option<f64>,
     /// `/analysis/slot<K>` when the slot was analysed.
     pub shape_class: Option<String>,
     pub asphericity: Option<f64>,
@@ -207,6 +211,19 @@ fn slots(f: &VesicaFile, complete: bool, n: f64, r: usize) -> Vec<SlotInfo> {
     let converged: Option<Vec<u8>> = complete
         .then(|| f.read_vec("quench/converged").ok())
         .flatten();
+    let criterion: Option<Vec<u8>> = complete
+        .then(|| f.read_vec("quench/criterion").ok())
+        .flatten();
+    let criterion_names: Vec<String> = f
+        .file
+        .group("quench")
+        .ok()
+        .and_then(|g| read_attr_str(&g, "criterion_names").ok())
+        .map(|t| t.split_whitespace().map(String::from).collect())
+        .unwrap_or_default();
+    let subgradient: Option<Vec<f64>> = complete
+        .then(|| f.read_vec("quench/max_subgradient").ok())
+        .flatten();
     (0..r.min(total.len()))
         .map(|k| {
             let analysis = f
@@ -226,6 +243,10 @@ fn slots(f: &VesicaFile, complete: bool, n: f64, r: usize) -> Vec<SlotInfo> {
                 ),
                 before_quench_per_vertex: before.as_ref().and_then(|b| Some(b.get(k)? / n)),
                 quench_converged: converged.as_ref().and_then(|c| Some(*c.get(k)? != 0)),
+                quench_criterion: criterion
+                    .as_ref()
+                    .and_then(|c| criterion_names.get(*c.get(k)? as usize).cloned()),
+                quench_max_subgradient: subgradient.as_ref().and_then(|v| v.get(k).copied()),
                 shape_class: analysis
                     .as_ref()
                     .and_then(|g| read_attr_str(g, "shape_class").ok()),

@@ -139,8 +139,16 @@ impl std::fmt::Display for Info {
             }
             if let Some(b) = k.before_quench_per_vertex {
                 write!(line, "; quenched from {}", e(b))?;
-                if k.quench_converged == Some(false) {
-                    line.push_str(" (not converged)");
+                match (&k.quench_criterion, k.quench_max_subgradient) {
+                    (Some(c), _) if c == "cap" => {
+                        line.push_str(" (stopped at the cap: not at a minimum)")
+                    }
+                    (Some(c), Some(m)) => write!(line, " (stopped by {c}, {m:.1e})")?,
+                    (Some(c), None) => write!(line, " (stopped by {c})")?,
+                    (None, _) if k.quench_converged == Some(false) => {
+                        line.push_str(" (not converged)")
+                    }
+                    (None, _) => {}
                 }
             }
             if let Some(c) = &k.shape_class {

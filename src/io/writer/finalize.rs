@@ -5,6 +5,7 @@
 use super::layout::{Fail, FileState};
 use super::records::Final;
 use crate::io::h5::{attr, attr_str, write_array};
+use crate::minimize::StopCriterion;
 use crate::model::Energies;
 
 impl FileState {
@@ -15,8 +16,8 @@ impl FileState {
         let mut b = r * n * 25 + r * 8 * (terms + 3);
         let mut objects = 8 + terms;
         if f.quench.is_some() {
-            b += r * 8 * (terms + 3);
-            objects += 5 + terms;
+            b += r * 8 * (terms + 5) + r + 64;
+            objects += 9 + terms;
         }
         if let Some(x) = &f.exchange {
             b += (3 * x.attempts.len() as u64 + 3 * r) * 8;
@@ -96,6 +97,30 @@ impl FileState {
                 "converged",
                 &[r],
                 &q.iter().map(|x| x.converged as u8).collect::<Vec<_>>(),
+            )
+            .map_err(&e)?;
+            // What stopped each quench, and the measure its rule read.
+            write_array(
+                &gq,
+                "criterion",
+                &[r],
+                &q.iter().map(|x| x.criterion.code()).collect::<Vec<_>>(),
+            )
+            .map_err(&e)?;
+            let names: Vec<&str> = StopCriterion::ALL.iter().map(|c| c.name()).collect();
+            attr_str(&gq, "criterion_names", &names.join(" ")).map_err(&e)?;
+            write_array(
+                &gq,
+                "max_subgradient",
+                &[r],
+                &q.iter().map(|x| x.max_subgradient).collect::<Vec<_>>(),
+            )
+            .map_err(&e)?;
+            write_array(
+                &gq,
+                "stages",
+                &[r],
+                &q.iter().map(|x| x.stages as i64).collect::<Vec<_>>(),
             )
             .map_err(&e)?;
         }

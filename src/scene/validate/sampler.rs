@@ -82,6 +82,52 @@ pub(super) fn check(c: &Check, scene: &Scene) -> Checked {
     }
     c.positive("sampler.quench_tolerance", s.quench_tolerance)?;
     c.at_least_one("sampler.quench_max_iterations", s.quench_max_iterations)?;
+    if let Some(w) = &s.quench_smoothing {
+        let key = "sampler.quench_smoothing";
+        if w.is_empty() || w.len() > 20 {
+            return c.out_of_range(key, format!("a list of {}", w.len()), "1 to 20 widths");
+        }
+        for (k, &x) in w.iter().enumerate() {
+            if !(x > 0.0 && x <= 1.0) {
+                return c.out_of_range(&format!("{key}[{k}]"), Num(x), "widths in (0, 1]");
+            }
+            if k > 0 && x >= w[k - 1] {
+                return c.out_of_range(
+                    &format!("{key}[{k}]"),
+                    Num(x),
+                    "each width below the one before",
+                );
+            }
+        }
+    }
+    if let Some(n) = s.quench_stage_evaluations {
+        c.at_least_one("sampler.quench_stage_evaluations", n)?;
+    }
+    let smoothing_keys = [
+        ("sampler.quench_smoothing", s.quench_smoothing.is_some()),
+        (
+            "sampler.quench_stage_evaluations",
+            s.quench_stage_evaluations.is_some(),
+        ),
+    ];
+    for (key, given) in smoothing_keys {
+        if given && s.quench_method == crate::minimize::QuenchMethod::Fire {
+            return Err(c.fail(
+                key,
+                "is read by the L-BFGS quench only (sampler.quench_method = \"lbfgs\")",
+            ));
+        }
+        if given && scene.energy.bend != crate::scene::BendKind::Critical {
+            return Err(c.fail(key, "is read only for critical-angle bending (energy.bend = \"critical\"): a smooth energy is quenched in one stage"));
+        }
+    }
+    if let Some(t) = s.quench_energy_tolerance {
+        let key = "sampler.quench_energy_tolerance";
+        c.non_negative(key, t)?;
+        if t >= 1.0 {
+            return c.out_of_range(key, t, "at least 0 and below 1");
+        }
+    }
     Ok(())
 }
 

@@ -270,6 +270,12 @@ corpus! {
     hmc_target_acceptance_one,
     hmc_every_missing,
     hmc_adapt_without_burnin,
+    // The quench.
+    quench_method_unknown,
+    quench_energy_tolerance_one,
+    quench_smoothing_seung_nelson,
+    quench_smoothing_not_decreasing,
+    quench_stage_evaluations_with_fire,
     plad_first_value_not_scene,
     plad_theta_needs_critical,
     plad_line_tension_one_type,

@@ -1,35 +1,12 @@
-//! The deterministic final quench: FIRE (Bitzek et al., PRL 97, 170201, 2006) down the
-//! analytic gradient, so that a sampled shape ends at the bottom of its basin rather than
-//! at a thermal snapshot.
-//!
-//! FIRE rather than conjugate gradients or L-BFGS: it needs only forces (critical-angle
-//! bending has a kink where line searches stall), ignores the rigid-body zero modes, and
-//! with a capped step it cannot jump over a ridge into an inverted triangulation.
+//! FIRE (Bitzek et al., PRL 97, 170201, 2006) on the exact energy: the quench of every
+//! run before the L-BFGS quench (`sampler.quench_method = "fire"`), kept bitwise as it was.
+//! It needs only forces and ignores the rigid-body zero modes; on a kinked energy it
+//! overshoots and circles around the kink, which is why it is no longer the default.
 
+use super::{max_norm, QuenchOptions, QuenchReport, StopCriterion};
 use crate::mesh::Vec3;
-use crate::model::{Energies, Material, Model, Term};
+use crate::model::{Material, Model, Term};
 use crate::state::Shell;
-
-/// When to stop.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct QuenchOptions {
-    /// Converged once the largest per-vertex |dE/dx_i| is at most this.
-    pub force_tolerance: f64,
-    /// FIRE steps allowed before giving up (the best configuration seen is kept).
-    pub max_iterations: u64,
-}
-
-/// What the quench did.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct QuenchReport {
-    pub energy_before: Energies,
-    pub energy_after: Energies,
-    /// Largest per-vertex |dE/dx_i| of the returned configuration.
-    pub max_force: f64,
-    /// FIRE steps taken.
-    pub iterations: u64,
-    pub converged: bool,
-}
 
 // Bitzek et al.'s standard parameters.
 const N_MIN: u32 = 5;
@@ -44,35 +21,16 @@ const DT_MAX: f64 = 10.0 * DT_START;
 /// Largest displacement of any vertex in one step, a tenth of the rest length, so that
 /// no triangle can flip in one step however large the velocity has grown.
 const MAX_STEP: f64 = 0.1;
+/// FIRE steps over which the lowest energy's decrease is measured (FIRE is not monotone,
+/// so a longer window than L-BFGS's).
+const FIRE_WINDOW: u64 = 100;
 
-/// Largest per-vertex force norm.
-fn max_norm(g: &[Vec3]) -> f64 {
-    g.iter()
-        .map(|v| v.norm_squared())
-        .fold(0.0, f64::max)
-        .sqrt()
-}
-
-/// Relaxes `shell` (positions only; types are kept) to a local minimum of `model`.
+/// Relaxes `shell` by FIRE, calling `watch` after every step (see `super::quench_watched`).
 ///
 /// Never returns a configuration with a higher energy than it was given: FIRE may go
 /// uphill transiently, so the lowest-energy configuration seen is kept and returned
-/// unless the final one has converged at no higher energy than the start. All buffers are
-/// allocated before the loop; single-threaded and RNG-free, so bitwise reproducible.
-/// On return the shell's normals are in sync with its positions.
-pub fn quench<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
-    model: &Model<M, B, L, P>,
-    shell: &mut Shell,
-    opts: &QuenchOptions,
-) -> QuenchReport {
-    quench_watched(model, shell, opts, |_, _| true).expect("never stopped")
-}
-
-/// [`quench`], calling `watch(steps, max_force)` after every FIRE step (and once before
-/// the first): returning false stops the quench at once and gives None, the shell left
-/// part-way (callers quench a copy). The watcher only observes: a quench that is never
-/// stopped gives bitwise the same result as [`quench`].
-pub fn quench_watched<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
+/// unless the final one has converged at no higher energy than the start.
+pub(super) fn fire<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     model: &Model<M, B, L, P>,
     shell: &mut Shell,
     opts: &QuenchOptions,
@@ -101,7 +59,23 @@ pub fn quench_watched<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
         return None;
     }
 
+    // The lowest energy after each of the last FIRE_WINDOW steps (a ring), for the energy
+    // rule: on only when the scene sets a tolerance, so that older runs quench as before.
+    let mut lowest = [f64::NAN; FIRE_WINDOW as usize + 1];
+    let ring = lowest.len() as u64;
+    lowest[0] = best_energy.total();
+    let mut stalled = false;
     while max_force > opts.force_tolerance && iterations < opts.max_iterations {
+        if opts.energy_tolerance > 0.0 && iterations >= FIRE_WINDOW {
+            let (before, now) = (
+                lowest[((iterations - FIRE_WINDOW) % ring) as usize],
+                best_energy.total(),
+            );
+            if before - now <= opts.energy_tolerance * now.abs() {
+                stalled = true;
+                break;
+            }
+        }
         iterations += 1;
         // Power P = F . v with F = -grad, and the norms for the velocity mixing.
         let (mut p, mut f2, mut v2) = (0.0, 0.0, 0.0);
@@ -161,6 +135,7 @@ pub fn quench_watched<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
         }
         model.gradient(shell, &mut grad, &mut scratch);
         max_force = max_norm(&grad);
+        lowest[(iterations % ring) as usize] = best_energy.total();
         if !watch(iterations, max_force) {
             return None;
         }
@@ -176,11 +151,21 @@ pub fn quench_watched<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
         model.gradient(shell, &mut grad, &mut scratch);
         max_force = max_norm(&grad);
     }
+    let criterion = if max_force <= opts.force_tolerance {
+        StopCriterion::Force
+    } else if stalled {
+        StopCriterion::Energy
+    } else {
+        StopCriterion::Cap
+    };
     Some(QuenchReport {
         energy_before,
         energy_after: energy,
         max_force,
+        max_subgradient: max_force,
         iterations,
-        converged: max_force <= opts.force_tolerance,
+        stages: 1,
+        criterion,
+        converged: criterion != StopCriterion::Cap,
     })
 }
