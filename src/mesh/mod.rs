@@ -5,9 +5,13 @@
 //! neighbour n_k, the triangle (v, n_k, n_{k+1}), the triangle across the rim edge
 //! (n_k, n_{k+1}) and the edge (v, n_k). A displacement move reads nothing else.
 
+pub mod colour;
 pub mod icosadeltahedron;
 
 use std::collections::HashMap;
+use std::sync::OnceLock;
+
+pub use colour::Colouring;
 
 pub type Vec3 = nalgebra::Vector3<f64>;
 
@@ -49,6 +53,8 @@ pub struct Mesh {
     /// Whether vertices 0..12 have five spokes and all others six (the builder's
     /// layout), so star v starts at 5v or 6v - 12 without reading `star_offsets`.
     corners_first: bool,
+    /// The distance-2 colouring, computed on first use (only the colour order needs it).
+    colouring: OnceLock<Colouring>,
 }
 
 /// Errors in a hand-made triangulation (the builder itself never produces them).
@@ -209,9 +215,17 @@ impl Mesh {
             star_spoke_edge,
             star_rotation,
             corners_first,
+            colouring: OnceLock::new(),
             defects,
             radius: mean_radius(positions),
         })
+    }
+
+    /// The mesh's distance-2 colouring (`colour::distance2_colouring`), computed once
+    /// on first use and shared by every chain on this mesh.
+    pub fn colouring(&self) -> &Colouring {
+        self.colouring
+            .get_or_init(|| colour::distance2_colouring(self))
     }
 
     pub fn n_vertices(&self) -> usize {
@@ -275,6 +289,7 @@ impl Mesh {
             + b(&self.star_spoke_edge)
             + b(&self.star_rotation)
             + b(&self.defects)
+            + self.colouring.get().map_or(0, Colouring::heap_bytes)
     }
 }
 
