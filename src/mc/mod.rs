@@ -4,9 +4,11 @@
 //! every few sweeps (`hmc`). One `VesicleChain` owns its RNG stream, so chains are
 //! independent of the thread that runs them.
 
+mod colour;
 pub mod hmc;
 mod lookahead;
 pub mod order;
+pub mod philox;
 
 use std::sync::Arc;
 
@@ -18,6 +20,7 @@ use crate::model::{Displacement, Energies, Material, Model, Term};
 use crate::sampler::Chain;
 use crate::state::Shell;
 
+pub use colour::{CHUNK as COLOUR_CHUNK, MAX_ROUNDS as COLOUR_MAX_ROUNDS};
 pub use hmc::{HmcParams, HmcState, StepAdaptation, Trajectory};
 pub(crate) use lookahead::prefetch;
 pub use lookahead::LOOKAHEAD_MIN_VERTICES;
@@ -36,6 +39,20 @@ pub fn metropolis(de: f64, t: f64, rng: &mut ChaCha8Rng) -> bool {
         return false;
     }
     rng.random::<f64>() < (-de / t).exp()
+}
+
+/// Metropolis with the uniform u in [0, 1) given (the colour order's counter-based
+/// draws): the same rule as `metropolis`.
+#[inline(always)]
+pub fn metropolis_with(de: f64, t: f64, u: f64) -> bool {
+    if de <= 0.0 {
+        return true;
+    }
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(t > 0.0) {
+        return false;
+    }
+    u < (-de / t).exp()
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -176,6 +193,12 @@ pub struct VesicleChain<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
     /// Prefetch the next move's vertex (random order on meshes too large for L2;
     /// changes timings only, never results).
     lookahead: bool,
+    /// The colour order's buffers (None for the other orders).
+    colour: Option<Box<colour::ColourScratch>>,
+    /// Whether the colour order's phases run on the rayon pool (true) or on the calling
+    /// thread: a chain that has a thread of its own gains nothing from the pool. Timings
+    /// only: the trajectory is the same either way.
+    parallel: bool,
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
@@ -202,6 +225,8 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             order: SweepOrder::Random,
             visits: order::Visits::default(),
             lookahead: false,
+            colour: None,
+            parallel: true,
         }
         .with_lookahead_for_size()
     }
@@ -234,6 +259,25 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
     fn set_order(&mut self, order: SweepOrder) {
         self.order = order;
         self.visits = order::Visits::new(order, self.shell.x.len());
+        self.colour = (order == SweepOrder::Colour).then(|| {
+            Box::new(colour::ColourScratch::new(
+                &self.model.mesh,
+                &self.shell.types,
+                self.swaps(),
+            ))
+        });
+    }
+
+    /// Runs the colour order's phases on the rayon pool (`true`, the default) or on the
+    /// calling thread. Timings only: the trajectory is bitwise the same.
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on;
+    }
+
+    /// The colour order's swap rounds per sweep and candidate pairs per round (None for
+    /// the other orders).
+    pub fn colour_swap_rounds(&self) -> Option<(usize, usize)> {
+        self.colour.as_deref().map(|c| (c.rounds, c.candidates))
     }
 
     pub fn order(&self) -> SweepOrder {
@@ -255,6 +299,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
         self.shell.heap_bytes()
             + self.swapper.heap_bytes()
             + 4 * (self.visits.blocks.capacity() + self.visits.inner.capacity())
+            + self.colour.as_deref().map_or(0, |c| c.heap_bytes())
             + hmc
     }
 
@@ -495,7 +540,14 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             rng: self.rng.clone(),
             step: self.step,
             stats: self.stats,
-            swapper: self.swapper.clone(),
+            // The colour order draws its pairs without the member lists and does not
+            // keep them: a checkpoint gets them rebuilt from the types (what a resumed
+            // colour chain never reads, but what the checkpoint's checks verify).
+            swapper: if self.order == SweepOrder::Colour {
+                TypeSwapper::new(&self.shell.types, self.swapper.members.len())
+            } else {
+                self.swapper.clone()
+            },
             sweeps: self.sweeps,
             hmc: self.hmc().cloned(),
             order: self.order,
@@ -520,6 +572,8 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             order: SweepOrder::Random,
             visits: order::Visits::default(),
             lookahead: false,
+            colour: None,
+            parallel: true,
         }
         .with_lookahead_for_size();
         chain.set_hmc(st.hmc);
@@ -548,6 +602,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Chain for VesicleChain<M, 
                 }
             }
             SweepOrder::Blocked => self.blocked_sweep(t),
+            SweepOrder::Colour => self.colour_sweep(t),
         }
         self.sweeps += 1;
         // One branch per sweep when HMC is off.

@@ -11,6 +11,10 @@
 //!   random order, each vertex once. The choices are drawn from the chain's stream
 //!   independently of the configuration, so each update again leaves the distribution
 //!   invariant.
+//! - `Colour`: the classes of the mesh's distance-2 colouring one after another, the
+//!   vertices of a class moved at once on the rayon pool, then parallel rounds of type
+//!   swaps; every draw counter-based, so the chain is the same on any thread count
+//!   (`mc::colour`).
 //!
 //! Storage order is the mesh builder's: face by face of the icosahedron, row by row of
 //! the lattice, so consecutive indices are neighbours and a vertex's ring lies within
@@ -36,13 +40,18 @@ pub enum SweepOrder {
     Random,
     Sequential,
     Blocked,
+    /// Colour by colour of the mesh's distance-2 colouring, each class moved in
+    /// parallel (`mc::colour`).
+    #[serde(alias = "color")]
+    Colour,
 }
 
 impl SweepOrder {
-    pub const ALL: [SweepOrder; 3] = [
+    pub const ALL: [SweepOrder; 4] = [
         SweepOrder::Random,
         SweepOrder::Sequential,
         SweepOrder::Blocked,
+        SweepOrder::Colour,
     ];
 
     pub fn name(self) -> &'static str {
@@ -50,6 +59,7 @@ impl SweepOrder {
             SweepOrder::Random => "random",
             SweepOrder::Sequential => "sequential",
             SweepOrder::Blocked => "blocked",
+            SweepOrder::Colour => "colour",
         }
     }
 
