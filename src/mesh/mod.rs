@@ -228,6 +228,11 @@ impl Mesh {
             .get_or_init(|| colour::distance2_colouring(self))
     }
 
+    /// The colouring if something has asked for it already (a colour-order chain).
+    pub fn computed_colouring(&self) -> Option<&Colouring> {
+        self.colouring.get()
+    }
+
     pub fn n_vertices(&self) -> usize {
         self.positions.len()
     }

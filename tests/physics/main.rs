@@ -2,6 +2,7 @@
 //! no test here starts a vesica process. Run one module with
 //! `cargo test --release --test physics hmc::`.
 mod adaptive_ladder;
+mod colour;
 mod equipartition;
 mod extremes;
 mod hmc;

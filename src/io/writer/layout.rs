@@ -134,6 +134,10 @@ pub(super) fn write_header(file: &hdf5::File, info: &RunInfo) -> hdf5::Result<()
         defect_flag[v as usize] = 1;
     }
     write_array(&g, "defect_flag", &[n], &defect_flag)?;
+    // The distance-2 colouring a colour-order run moves by (built with its chains).
+    if let Some(c) = mesh.computed_colouring() {
+        write_array(&g, "colour", &[n], &c.colour)?;
+    }
     let x0: Vec<f64> = mesh
         .positions
         .iter()
