@@ -84,6 +84,10 @@ pub trait Probe: Send {
     fn boxed_clone(&self) -> Box<dyn Probe>;
     fn step(&mut self) -> &mut f64;
     fn set_lookahead(&mut self, on: bool);
+    /// The colour order's phases on the rayon pool (true) or on the calling thread.
+    fn set_parallel(&mut self, on: bool);
+    /// Colours of the mesh and the colour order's swap rounds per sweep (0 without).
+    fn colour_phases(&self) -> (usize, usize);
     /// Positions, types and energies of `other` (a chain of the same model), with their
     /// caches and swap lists; this chain keeps its own stream, order and counters.
     fn take_configuration(&mut self, other: &dyn Probe);
@@ -120,6 +124,15 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Probe for VesicleChain<M, 
     }
     fn set_lookahead(&mut self, on: bool) {
         VesicleChain::set_lookahead(self, on)
+    }
+    fn set_parallel(&mut self, on: bool) {
+        VesicleChain::set_parallel(self, on)
+    }
+    fn colour_phases(&self) -> (usize, usize) {
+        (
+            self.model.mesh.colouring().n_colours(),
+            self.colour_swap_rounds().map_or(0, |r| r.0),
+        )
     }
     fn take_configuration(&mut self, other: &dyn Probe) {
         let mut st: vesica::mc::ChainState =

@@ -235,7 +235,17 @@ impl WithModel for MakeReplicas<'_> {
                 .collect(),
             None => vec![model.clone(); sp.replicas].into(),
         };
-        let boxed = |chain| -> Box<dyn Replica> {
+        // The thread split: R replicas on P threads. With P > R a chain's colour phases
+        // go to the pool, where the threads the replicas leave idle take part (one
+        // chain gets all P); with R >= P each replica keeps to the thread that sweeps
+        // it. Timings only: a chain's trajectory does not depend on it.
+        let chains = match &self.from {
+            Configurations::Fresh { slots, .. } => *slots,
+            Configurations::Resume { chains, .. } => chains.len(),
+        };
+        let parallel = rayon::current_num_threads() > chains;
+        let boxed = |mut chain: VesicleChain<M, B, L, P>| -> Box<dyn Replica> {
+            chain.set_parallel(parallel);
             Box::new(LadderChain {
                 chain,
                 models: models.clone(),

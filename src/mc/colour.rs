@@ -43,7 +43,7 @@ use crate::state::Shell;
 
 /// Vertices (or candidate pairs) per chunk: the unit of parallel work and of the
 /// fixed-order reduction. Fixed, so that the sums do not depend on the thread count.
-pub const CHUNK: usize = 64;
+pub const CHUNK: usize = 16;
 
 /// Candidate pairs per swap round, as a fraction of N: 1/16 keeps about half of them
 /// (each kept pair blocks ~14 vertices for the later ones).
@@ -227,8 +227,14 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
                     j += (j >= i) as u64;
                     *p = (i as u32, j as u32);
                     let mine = base | (u32::MAX as u64 - cand);
-                    owner[i as usize].fetch_max(mine, Ordering::Relaxed);
-                    owner[j as usize].fetch_max(mine, Ordering::Relaxed);
+                    for v in [i as usize, j as usize] {
+                        if parallel {
+                            owner[v].fetch_max(mine, Ordering::Relaxed);
+                        } else if owner[v].load(Ordering::Relaxed) < mine {
+                            // The same maximum without a locked instruction.
+                            owner[v].store(mine, Ordering::Relaxed);
+                        }
+                    }
                 }
             };
             let n_sums = scratch.candidates.div_ceil(CHUNK);

@@ -25,8 +25,8 @@ pub const MAX_COLOURS: usize = 255;
 /// Culberson iterated-greedy passes after the first greedy colouring.
 const GREEDY_PASSES: usize = 30;
 /// Local-search steps allowed for each attempt at one colour fewer, per vertex.
-const STEPS_PER_VERTEX: usize = 20;
-const STEPS_MIN: usize = 100_000;
+const STEPS_PER_VERTEX: usize = 4;
+const STEPS_MIN: usize = 50_000;
 
 /// A distance-2 colouring and its classes (each class's vertices in increasing order).
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -279,73 +279,86 @@ fn run_queue(
     let interrupted = AtomicBool::new(false);
     let launched = AtomicBool::new(false);
     let results: Mutex<Vec<(usize, Result<Action, RunError>)>> = Mutex::new(Vec::new());
+    let job = || loop {
+        if interrupted.load(Ordering::SeqCst) {
+            break;
+        }
+        let first = !launched.swap(true, Ordering::SeqCst);
+        let hours = match limit.map(|l| l.point_hours()) {
+            None => None,
+            Some(Some(h)) => Some(h),
+            // Past the deadline the process's first point still runs (its first
+            // block, as a run's would), so a chain of jobs always progresses.
+            Some(None) if first => Some(f64::MIN_POSITIVE),
+            Some(None) => {
+                interrupted.store(true, Ordering::SeqCst);
+                break;
+            }
+        };
+        let k = next.fetch_add(1, Ordering::SeqCst);
+        let Some(&(i, plan)) = queue.get(k) else {
+            break;
+        };
+        let t0 = Instant::now();
+        // Validated before: only a file changed since (an `[initial]`) fails here.
+        let r = sweep
+            .point(i)
+            .map_err(RunError::from)
+            .and_then(|p| run_point(&p, &dir.join(&p.file_name), plan, hours).map(|a| (p, a)));
+        let label = || {
+            sweep
+                .keys
+                .iter()
+                .zip(sweep.values(i))
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let r = match r {
+            Ok((_, a)) => {
+                let what = if a == Action::Resumed {
+                    "resumed and complete"
+                } else {
+                    "complete"
+                };
+                let took = duration_text(t0.elapsed().as_secs_f64());
+                reporter.point_done(i, &label(), &format!("{what} in {took}"));
+                Ok(a)
+            }
+            Err(e @ RunError::Interrupted { .. }) => {
+                interrupted.store(true, Ordering::SeqCst);
+                Err(e)
+            }
+            Err(e @ RunError::TimeLimit { .. }) => {
+                interrupted.store(true, Ordering::SeqCst);
+                reporter.point_done(i, &label(), "stopped by --max-hours, checkpointed");
+                Err(e)
+            }
+            Err(e) => {
+                let msg = e.to_string().replace('\n', " ");
+                reporter.point_done(i, &label(), &format!("FAILED: {msg}"));
+                Err(e)
+            }
+        };
+        results
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push((i, r));
+    };
+    // The cores shared between the points that run at once: each job runs its points on
+    // a pool of its own with threads / jobs threads (at least one), so a 2-point sweep
+    // on 16 threads gives each point 8 (results do not depend on it).
+    let jobs = jobs.min(queue.len());
+    let per_job = (rayon::current_num_threads() / jobs.max(1)).max(1);
     std::thread::scope(|s| {
-        for _ in 0..jobs.min(queue.len()) {
-            s.spawn(|| loop {
-                if interrupted.load(Ordering::SeqCst) {
-                    break;
-                }
-                let first = !launched.swap(true, Ordering::SeqCst);
-                let hours = match limit.map(|l| l.point_hours()) {
-                    None => None,
-                    Some(Some(h)) => Some(h),
-                    // Past the deadline the process's first point still runs (its first
-                    // block, as a run's would), so a chain of jobs always progresses.
-                    Some(None) if first => Some(f64::MIN_POSITIVE),
-                    Some(None) => {
-                        interrupted.store(true, Ordering::SeqCst);
-                        break;
-                    }
-                };
-                let k = next.fetch_add(1, Ordering::SeqCst);
-                let Some(&(i, plan)) = queue.get(k) else {
-                    break;
-                };
-                let t0 = Instant::now();
-                // Validated before: only a file changed since (an `[initial]`) fails here.
-                let r = sweep.point(i).map_err(RunError::from).and_then(|p| {
-                    run_point(&p, &dir.join(&p.file_name), plan, hours).map(|a| (p, a))
-                });
-                let label = || {
-                    sweep
-                        .keys
-                        .iter()
-                        .zip(sweep.values(i))
-                        .map(|(k, v)| format!("{k}={v}"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                };
-                let r = match r {
-                    Ok((_, a)) => {
-                        let what = if a == Action::Resumed {
-                            "resumed and complete"
-                        } else {
-                            "complete"
-                        };
-                        let took = duration_text(t0.elapsed().as_secs_f64());
-                        reporter.point_done(i, &label(), &format!("{what} in {took}"));
-                        Ok(a)
-                    }
-                    Err(e @ RunError::Interrupted { .. }) => {
-                        interrupted.store(true, Ordering::SeqCst);
-                        Err(e)
-                    }
-                    Err(e @ RunError::TimeLimit { .. }) => {
-                        interrupted.store(true, Ordering::SeqCst);
-                        reporter.point_done(i, &label(), "stopped by --max-hours, checkpointed");
-                        Err(e)
-                    }
-                    Err(e) => {
-                        let msg = e.to_string().replace('\n', " ");
-                        reporter.point_done(i, &label(), &format!("FAILED: {msg}"));
-                        Err(e)
-                    }
-                };
-                results
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push((i, r));
-            });
+        for _ in 0..jobs {
+            s.spawn(
+                || match rayon::ThreadPoolBuilder::new().num_threads(per_job).build() {
+                    Ok(pool) => pool.install(job),
+                    // No pool (out of threads): the points share the global one.
+                    Err(_) => job(),
+                },
+            );
         }
     });
     let mut results = results.into_inner().unwrap_or_else(|e| e.into_inner());

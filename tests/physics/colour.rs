@@ -25,7 +25,7 @@ use vesica::sampler::Chain;
 use vesica::setup::{place_types, stream, TypeInfo};
 use vesica::state::Shell;
 
-/// Large enough that classes and swap rounds span several chunks (of 64): the phases
+/// Large enough that classes and swap rounds span several chunks (of 16): the phases
 /// really split across threads.
 const P: u32 = 10;
 const Q: u32 = 5;
@@ -174,7 +174,7 @@ fn two_component_shell_is_bitwise_the_same_on_any_thread_count() {
     let c = two_component_chain(7);
     let (rounds, candidates) = c.colour_swap_rounds().unwrap();
     assert!(
-        rounds >= 2 && candidates > 64,
+        rounds >= 2 && candidates > 4 * vesica::mc::COLOUR_CHUNK,
         "{rounds} rounds of {candidates}"
     );
 }

@@ -1,4 +1,4 @@
-//! The sweep orders (`sampler.order`: random, sequential, blocked) against exact answers,
+//! The sweep orders (`sampler.order`: random, sequential, blocked, colour) against exact answers,
 //! and what the random order's prefetch must not change.
 //!
 //! 1. Rugh's configurational temperature: for any smooth energy and any temperature,
