@@ -24,6 +24,8 @@ pub const MAX_COLOURS: usize = 255;
 
 /// Culberson iterated-greedy passes after the first greedy colouring.
 const GREEDY_PASSES: usize = 30;
+/// ... stopping after this many passes in a row without a colour fewer.
+const STALE_PASSES: usize = 6;
 /// Local-search steps allowed for each attempt at one colour fewer, per vertex.
 const STEPS_PER_VERTEX: usize = 4;
 const STEPS_MIN: usize = 50_000;
@@ -140,24 +142,44 @@ pub fn distance2_colouring(mesh: &Mesh) -> Colouring {
     // Culberson: recolouring the classes one after another in any order never needs
     // more colours; largest classes first tends to merge the small ones away.
     let mut order = order;
+    let mut stale = 0;
     for pass in 0..GREEDY_PASSES {
-        let mut classes: Vec<(usize, u8)> = (0..k as u8)
-            .map(|c| (colour.iter().filter(|&&x| x == c).count(), c))
-            .collect();
+        let mut size = [0usize; 256];
+        for &c in &colour {
+            size[c as usize] += 1;
+        }
+        let mut classes: Vec<(usize, u8)> = (0..k as u8).map(|c| (size[c as usize], c)).collect();
         if pass % 2 == 0 {
             classes.sort_by(|a, b| b.cmp(a));
         } else {
             classes.reverse();
         }
+        // Vertices grouped by class in the chosen class order (a counting sort).
+        let mut start = [0usize; 257];
+        for (rank, &(_, c)) in classes.iter().enumerate() {
+            start[rank + 1] = start[rank] + size[c as usize];
+        }
+        let mut rank_of = [0usize; 256];
+        for (rank, &(_, c)) in classes.iter().enumerate() {
+            rank_of[c as usize] = rank;
+        }
         order.clear();
-        for &(_, c) in &classes {
-            order.extend((0..n as u32).filter(|&v| colour[v as usize] == c));
+        order.resize(n, 0);
+        for v in 0..n {
+            let r = rank_of[colour[v] as usize];
+            order[start[r]] = v as u32;
+            start[r] += 1;
         }
         let next = greedy(&balls, &order, n);
         let kn = n_used(&next);
         debug_assert!(kn <= k);
         colour = next;
+        // Stop once a few passes in a row have not removed a colour.
+        stale = if kn < k { 0 } else { stale + 1 };
         k = kn;
+        if stale == STALE_PASSES {
+            break;
+        }
     }
     let mut rng = ChaCha8Rng::seed_from_u64(0x636f_6c6f_7572);
     let budget = STEPS_MIN.max(STEPS_PER_VERTEX * n);
@@ -385,7 +407,7 @@ mod measure {
     #[test]
     #[ignore]
     fn colour_counts() {
-        for (p, q) in [(7, 4), (12, 3), (18, 10), (25, 0), (100, 0)] {
+        for (p, q) in [(7, 4), (12, 3), (18, 10), (25, 0), (100, 0), (200, 0)] {
             let mesh = Mesh::icosadeltahedron(p, q);
             let t = std::time::Instant::now();
             let c = distance2_colouring(&mesh);

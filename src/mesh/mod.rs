@@ -6,9 +6,9 @@
 //! (n_k, n_{k+1}) and the edge (v, n_k). A displacement move reads nothing else.
 
 pub mod colour;
+mod hashed;
 pub mod icosadeltahedron;
 
-use std::collections::HashMap;
 use std::sync::OnceLock;
 
 pub use colour::Colouring;
@@ -102,6 +102,13 @@ impl Mesh {
     }
 
     /// Topology from any closed, consistently oriented triangulation.
+    ///
+    /// Every lookup goes through per-vertex rows (a vertex's outgoing half-edges, then
+    /// the edges it is the first vertex of), each at most a few entries long, instead of
+    /// hash maps over the whole mesh: the cost is linear in N and stays in cache (hash
+    /// tables of millions of entries made the build of a 4e5-vertex mesh 7.5x slower
+    /// than four times the 1e5 build). The result is the same as the hash-map build's,
+    /// array by array (tested against it).
     pub fn from_triangles(
         p: u32,
         q: u32,
@@ -109,12 +116,48 @@ impl Mesh {
         triangles: Vec<[u32; 3]>,
     ) -> Result<Mesh, MeshError> {
         let n = positions.len();
-        let mut half: HashMap<(u32, u32), u32> = HashMap::with_capacity(triangles.len() * 3);
+        // Outgoing half-edges (a -> b) of each vertex a: head b and triangle, in
+        // triangle order.
+        let mut out_off = vec![0u32; n + 1];
+        for tri in &triangles {
+            for &a in tri {
+                out_off[a as usize + 1] += 1;
+            }
+        }
+        for v in 0..n {
+            out_off[v + 1] += out_off[v];
+        }
+        let slots = 3 * triangles.len();
+        let mut fill: Vec<u32> = out_off[..n].to_vec();
+        let mut out_head = vec![0u32; slots];
+        let mut out_tri = vec![0u32; slots];
         for (t, tri) in triangles.iter().enumerate() {
             for k in 0..3 {
-                let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                if half.insert((a, b), t as u32).is_some() {
+                let a = tri[k] as usize;
+                let s = fill[a] as usize;
+                out_head[s] = tri[(k + 1) % 3];
+                out_tri[s] = t as u32;
+                fill[a] += 1;
+            }
+        }
+        drop(fill);
+        let row = |a: u32| out_off[a as usize] as usize..out_off[a as usize + 1] as usize;
+        // The triangle left of the half-edge a -> b.
+        let half = |a: u32, b: u32| -> Option<u32> {
+            let r = row(a);
+            out_head[r.clone()]
+                .iter()
+                .position(|&h| h == b)
+                .map(|i| out_tri[r.start + i])
+        };
+        for a in 0..n as u32 {
+            let heads = &out_head[row(a)];
+            for (i, &b) in heads.iter().enumerate() {
+                if heads[..i].contains(&b) {
                     return Err(MeshError::NotManifold([a.min(b), a.max(b)], 3));
+                }
+                if half(b, a).is_none() {
+                    return Err(MeshError::NotManifold([a.min(b), a.max(b)], 1));
                 }
             }
         }
@@ -122,41 +165,34 @@ impl Mesh {
             let tri = triangles[t as usize];
             tri.iter().copied().find(|&v| v != a && v != b).unwrap()
         };
-        let mut edges: Vec<[u32; 2]> = half
-            .keys()
-            .filter(|(a, b)| a < b)
-            .map(|&(a, b)| [a, b])
-            .collect();
-        edges.sort_unstable();
-        edges.shrink_to_fit();
-        let mut edge_index: HashMap<(u32, u32), u32> = HashMap::with_capacity(edges.len());
+        // Edges sorted: by first vertex, then second.
+        let mut edges: Vec<[u32; 2]> = Vec::with_capacity(slots / 2);
+        let mut edge_off = Vec::with_capacity(n + 1);
+        edge_off.push(0u32);
+        let mut heads: Vec<u32> = Vec::with_capacity(MAX_DEGREE);
+        for a in 0..n as u32 {
+            heads.clear();
+            heads.extend(out_head[row(a)].iter().copied().filter(|&b| b > a));
+            heads.sort_unstable();
+            edges.extend(heads.iter().map(|&b| [a, b]));
+            edge_off.push(edges.len() as u32);
+        }
+        let edge_index = |a: u32, b: u32| -> u32 {
+            let (a, b) = (a.min(b), a.max(b));
+            let s = edge_off[a as usize] as usize;
+            let e = edge_off[a as usize + 1] as usize;
+            (s + edges[s..e].iter().position(|x| x[1] == b).unwrap()) as u32
+        };
         let mut edge_triangles = Vec::with_capacity(edges.len());
         let mut edge_wings = Vec::with_capacity(edges.len());
-        for (e, &[a, b]) in edges.iter().enumerate() {
-            let left = half[&(a, b)];
-            let right = *half.get(&(b, a)).ok_or(MeshError::NotManifold([a, b], 1))?;
-            edge_index.insert((a, b), e as u32);
+        for &[a, b] in &edges {
+            let left = half(a, b).unwrap();
+            let right = half(b, a).unwrap();
             edge_triangles.push([left, right]);
             edge_wings.push([third(left, a, b), third(right, a, b)]);
         }
-        if half.keys().any(|&(a, b)| !half.contains_key(&(b, a))) {
-            let &(a, b) = half
-                .keys()
-                .find(|&&(a, b)| !half.contains_key(&(b, a)))
-                .unwrap();
-            return Err(MeshError::NotManifold([a.min(b), a.max(b)], 1));
-        }
 
-        // Successor of each neighbour around a vertex: triangle (v, a, b) puts b after a.
-        let mut succ: Vec<Vec<(u32, u32, u32)>> = vec![Vec::new(); n];
-        for (t, tri) in triangles.iter().enumerate() {
-            for k in 0..3 {
-                succ[tri[k] as usize].push((tri[(k + 1) % 3], tri[(k + 2) % 3], t as u32));
-            }
-        }
         let mut star_offsets = Vec::with_capacity(n + 1);
-        // Every triangle is in the star of each of its three corners.
-        let slots = 3 * triangles.len();
         let mut star_ring = Vec::with_capacity(slots);
         let mut star_triangle = Vec::with_capacity(slots);
         let mut star_outer_triangle = Vec::with_capacity(slots);
@@ -165,31 +201,31 @@ impl Mesh {
         let mut defects = Vec::new();
         star_offsets.push(0u32);
         for v in 0..n as u32 {
-            let s = &succ[v as usize];
-            let d = s.len();
+            let r = row(v);
+            let d = r.len();
             if d > MAX_DEGREE {
                 return Err(MeshError::DegreeTooHigh(v, d));
             }
             if d != 6 {
                 defects.push(v);
             }
+            let (hs, ts) = (&out_head[r.clone()], &out_tri[r]);
             // Start at the smallest neighbour so the ring order is canonical.
-            let mut cur = s
-                .iter()
-                .map(|e| e.0)
-                .min()
-                .ok_or(MeshError::BrokenRing(v))?;
+            let mut cur = *hs.iter().min().ok_or(MeshError::BrokenRing(v))?;
             for _ in 0..d {
-                let &(a, b, t) = s
+                let i = hs
                     .iter()
-                    .find(|e| e.0 == cur)
+                    .position(|&h| h == cur)
                     .ok_or(MeshError::BrokenRing(v))?;
+                let (a, t) = (hs[i], ts[i]);
+                // Triangle (v, a, b): b follows a around v.
+                let b = third(t, v, a);
                 star_ring.push(a);
                 star_triangle.push(t);
-                star_outer_triangle.push(half[&(b, a)]);
-                star_spoke_edge.push(edge_index[&(v.min(a), v.max(a))]);
-                let r = triangles[t as usize].iter().position(|&i| i == v).unwrap();
-                star_rotation.push(r as u8);
+                star_outer_triangle.push(half(b, a).unwrap());
+                star_spoke_edge.push(edge_index(v, a));
+                let rot = triangles[t as usize].iter().position(|&i| i == v).unwrap();
+                star_rotation.push(rot as u8);
                 cur = b;
             }
             if cur != star_ring[star_offsets[v as usize] as usize] {
@@ -312,4 +348,58 @@ pub fn centroid(x: &[Vec3]) -> Vec3 {
 pub fn counts(p: u32, q: u32) -> (usize, usize, usize) {
     let t = (p * p + p * q + q * q) as usize;
     (10 * t + 2, 20 * t, 30 * t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The per-vertex-row build gives the hash-map build's mesh, array by array.
+    #[test]
+    fn the_linear_build_gives_the_same_mesh_as_the_hash_map_build() {
+        for (p, q) in [
+            (1, 0),
+            (1, 1),
+            (2, 1),
+            (5, 5),
+            (7, 4),
+            (12, 3),
+            (18, 10),
+            (25, 0),
+        ] {
+            let (x, triangles) = icosadeltahedron::build_with(p, q, true);
+            let a = Mesh::from_triangles(p, q, &x, triangles.clone()).unwrap();
+            let b = Mesh::from_triangles_hashed(p, q, &x, triangles).unwrap();
+            let what = format!("({p},{q})");
+            assert_eq!(a.triangles, b.triangles, "{what}");
+            assert_eq!(a.edges, b.edges, "{what}");
+            assert_eq!(a.edge_triangles, b.edge_triangles, "{what}");
+            assert_eq!(a.edge_wings, b.edge_wings, "{what}");
+            assert_eq!(a.star_offsets, b.star_offsets, "{what}");
+            assert_eq!(a.star_ring, b.star_ring, "{what}");
+            assert_eq!(a.star_triangle, b.star_triangle, "{what}");
+            assert_eq!(a.star_outer_triangle, b.star_outer_triangle, "{what}");
+            assert_eq!(a.star_spoke_edge, b.star_spoke_edge, "{what}");
+            assert_eq!(a.star_rotation, b.star_rotation, "{what}");
+            assert_eq!(a.defects, b.defects, "{what}");
+            assert_eq!(a.corners_first, b.corners_first, "{what}");
+            assert_eq!(a.radius.to_bits(), b.radius.to_bits(), "{what}");
+        }
+    }
+
+    #[test]
+    fn bad_triangulations_are_refused() {
+        let (x, mut t) = icosadeltahedron::build_with(2, 0, true);
+        let last = t.pop().unwrap();
+        assert!(matches!(
+            Mesh::from_triangles(2, 0, &x, t.clone()),
+            Err(MeshError::NotManifold(_, 1))
+        ));
+        t.push(last);
+        t.push(last);
+        assert!(matches!(
+            Mesh::from_triangles(2, 0, &x, t),
+            Err(MeshError::NotManifold(_, 3))
+        ));
+    }
 }
