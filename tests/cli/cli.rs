@@ -294,6 +294,71 @@ fn the_quench_lowers_every_slot_to_its_force_tolerance() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("ok:"));
 }
 
+/// A critical-angle quench by each method: what stopped it is written under /quench
+/// (criterion index, its names, the measure the rule read), never the cap here, and
+/// `vesica info` says it.
+#[test]
+fn the_quench_records_what_stopped_it_and_info_shows_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    for method in ["lbfgs", "fire"] {
+        let out = dir.path().join(format!("{method}.h5"));
+        run_ok(&[
+            "run",
+            s(&scene),
+            "-o",
+            s(&out),
+            "-q",
+            "--set",
+            "sampler.quench=true",
+            "--set",
+            "energy.bend=\"critical\"",
+            "--set",
+            "energy.theta_c_deg=6.0",
+            "--set",
+            &format!("sampler.quench_method=\"{method}\""),
+        ]);
+        let f = hdf5::File::open(&out).unwrap();
+        let q = f.group("quench").unwrap();
+        let names: hdf5::types::VarLenUnicode =
+            q.attr("criterion_names").unwrap().read_scalar().unwrap();
+        let names: Vec<&str> = names.as_str().split(' ').collect();
+        assert_eq!(
+            names,
+            ["force", "subgradient", "energy", "precision", "cap"]
+        );
+        let crit = q.dataset("criterion").unwrap().read_raw::<u8>().unwrap();
+        let conv = q.dataset("converged").unwrap().read_raw::<u8>().unwrap();
+        let sub = read_f64(&out, "quench/max_subgradient");
+        let force = read_f64(&out, "quench/max_force");
+        let stages = q.dataset("stages").unwrap().read_raw::<i64>().unwrap();
+        assert_eq!(crit.len(), 4);
+        for k in 0..4 {
+            let c = names[crit[k] as usize];
+            assert_ne!(c, "cap", "{method} slot {k}");
+            assert_eq!(conv[k], 1);
+            if c == "force" || c == "subgradient" {
+                assert!(sub[k] <= 1e-6, "{method} slot {k}: {c} at {}", sub[k]);
+            }
+            if method == "fire" {
+                assert_eq!((c, stages[k], sub[k]), ("force", 1, force[k]));
+            } else {
+                assert!(
+                    stages[k] >= 9 && c != "force",
+                    "{method} slot {k}: {c}, {} stages",
+                    stages[k]
+                );
+            }
+        }
+        let info = String::from_utf8(run_ok(&["info", s(&out)]).stdout).unwrap();
+        assert!(info.contains("(stopped by "), "{info}");
+        let json: serde_json::Value =
+            serde_json::from_slice(&run_ok(&["info", s(&out), "--json"]).stdout).unwrap();
+        let slot0 = &json["slots"][0];
+        assert_eq!(slot0["quench_criterion"], names[crit[0] as usize], "{json}");
+    }
+}
+
 #[test]
 fn a_run_can_start_from_the_final_state_of_another() {
     let dir = tempfile::tempdir().unwrap();
