@@ -69,31 +69,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode, RunError> {
     finish(&opts.output, result)
 }
 
-/// The views beside a run's file: an H5MD view inside it once complete, and an XDMF
-/// description for ParaView beside it once complete or interrupted. Neither is part of
-/// the run's result: a failure to write them is a warning.
-fn finish(output: &Path, result: Result<RunSummary, RunError>) -> Result<ExitCode, RunError> {
-    let complete = result.is_ok();
-    let stopped = matches!(
-        result,
-        Err(RunError::Interrupted { .. } | RunError::TimeLimit { .. })
-    );
-    if complete || stopped {
-        if complete {
-            let view =
-                hdf5::File::open_rw(output).and_then(|f| crate::io::h5md::add_h5md_view(&f, None));
-            if let Err(e) = view {
-                eprintln!("vesica: warning: {}: no H5MD view: {e}", output.display());
-            }
-        }
-        let xdmf = crate::io::xdmf::xdmf_path(output);
-        if let Err(e) = crate::io::xdmf::write_xdmf(output, &xdmf) {
-            eprintln!(
-                "vesica: warning: {}: no XDMF description: {e}",
-                xdmf.display()
-            );
-        }
-    }
+/// The summary of a complete run; the finish stage (driver) wrote its views.
+fn finish(_output: &Path, result: Result<RunSummary, RunError>) -> Result<ExitCode, RunError> {
     let s = result?;
     print_summary(&s);
     Ok(ExitCode::SUCCESS)
@@ -103,6 +80,18 @@ pub fn resume(a: ResumeArgs) -> Result<ExitCode, RunError> {
     check_max_hours(a.max_hours)?;
     if a.extend == Some(0) {
         return Err(InputError("--extend: 0 is out of range: must be >= 1 sweep".into()).into());
+    }
+    if a.extend.is_none() && !driver::leftovers(&a.output, true).is_empty() {
+        // Complete, but killed after its finish, before its checkpoint was removed or its
+        // lock file released: tidy what is left.
+        let removed = driver::tidy_complete(&a.output, true)?;
+        let list: Vec<String> = removed.iter().map(|p| p.display().to_string()).collect();
+        println!(
+            "{}: already complete; removed {}, left by a kill after the run's finish",
+            a.output.display(),
+            list.join(" and ")
+        );
+        return Ok(ExitCode::SUCCESS);
     }
     set_threads(a.threads)?;
     catch_signals();

@@ -90,6 +90,9 @@ pub trait Ensemble: Send {
     fn acceptance(&self) -> Vec<f64>;
     /// Population annealing's record.
     fn population(&self) -> Option<PopulationRecord>;
+    /// After a population's resampling: the slot each slot's replica descends from, since
+    /// the last call (None: no slot changed hands).
+    fn take_lineage(&mut self) -> Option<Vec<usize>>;
     /// The sweep of the plan whose temperatures the slots had at `sweep`: itself, except
     /// for a population, which holds each temperature step at the schedule's value at
     /// the step's last sweep.
@@ -388,6 +391,13 @@ impl Ensemble for VesicleEnsemble {
         match &self.engine {
             Engine::Tempering(_) => sweep,
             Engine::Population { every, .. } => (sweep / every + 1) * every - 1,
+        }
+    }
+
+    fn take_lineage(&mut self) -> Option<Vec<usize>> {
+        match &mut self.engine {
+            Engine::Population { pop, .. } => pop.take_lineage(),
+            Engine::Tempering(_) => None,
         }
     }
 

@@ -40,7 +40,9 @@ use control::{Control, Halt, TimeLimit};
 pub use ensemble::{Ensemble, SlotReading, Start};
 use progress::Reporter;
 pub use progress::{log_line, Progress};
-pub use resume::{extendable, resume, resume_with, ResumeOptions};
+pub use resume::{
+    extendable, leftover_checkpoint, leftovers, resume, resume_with, tidy_complete, ResumeOptions,
+};
 use triggers::{Every, Triggers};
 
 #[derive(Debug, Clone)]
@@ -122,6 +124,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
     check_memory(&loaded.path, scene, n as usize)?;
     // One owner per output: held until the run returns (released by the OS if killed).
     let _lock = crate::io::lock::OutputLock::acquire(&opts.output)?;
+    crate::io::fault::kill_point("run:locked");
     if opts.output.exists() && !opts.force {
         return Err(InputError(format!(
             "{}: output exists; use --force to overwrite it",
@@ -157,6 +160,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
             RunError::Failed(format!("{}: cannot remove: {e}", opts.output.display()))
         })?;
     }
+    crate::io::finish::remove_stale(&opts.output);
     let writer = Writer::create(&opts.output, &info, scene.output.swmr).map_err(|e| {
         InputError(format!(
             "{}: cannot create output: {e}",
@@ -250,6 +254,16 @@ fn halted(h: Halt, writer: Writer, opts: &RunOptions, cp_path: PathBuf, done: u6
         return RunError::Failed(e.to_string());
     }
     let output = opts.output.clone();
+    // The frames so far, for ParaView; not part of the run's result: a warning at most.
+    let xdmf = crate::io::xdmf::xdmf_path(&output);
+    if let Err(e) = crate::io::xdmf::write_xdmf(&output, &xdmf) {
+        if opts.progress != Progress::Quiet {
+            log_line(&format!(
+                "vesica: warning: {}: no XDMF description: {e}",
+                xdmf.display()
+            ));
+        }
+    }
     match h {
         Halt::Interrupt => RunError::Interrupted {
             output,
@@ -322,6 +336,14 @@ fn drive(
         let next = triggers.block_end(c.done, sweeps);
         ens.run_block(c.done, next - c.done, plan);
         c.done = next;
+        if let Some(from) = ens.take_lineage() {
+            // A resampling moved replicas between slots: each slot's counters at the last
+            // sample are its parent's (a clone carries its parent's counters), so that
+            // the next sample's acceptance is this replica's own and a checkpoint never
+            // holds counters above a chain's.
+            c.last_stats = from.iter().map(|&p| c.last_stats[p]).collect();
+        }
+        crate::io::fault::kill_point("block");
         if let Some(m) = writer.failure() {
             // Stop at once: the file and the last good checkpoint stay as they were.
             progress.finish();
@@ -419,6 +441,7 @@ fn drive(
     };
     let done = c.done;
     let mut best = c.best.take();
+    crate::io::fault::kill_point("sampled");
     let (quench, best_quench) = if sp.quench {
         // A process that started at the quench always finishes it (a chain of
         // time-limited jobs ends); an interrupt stops it in any case.

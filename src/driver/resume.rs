@@ -8,7 +8,7 @@
 //! Otherwise the sample that run(n) took at its last sweep (off the sample grid) stays in
 //! /samples, and its energy re-synchronisation changes the later drift values.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::{drive, Counters, Progress, RunOptions, RunSummary};
@@ -74,6 +74,52 @@ pub fn extendable(scene: &Scene) -> Result<(), String> {
     }
 }
 
+/// The checkpoint beside a complete run that nothing will continue: left by a kill
+/// between the finish and the checkpoint's removal. With `keep_extendable`, the one
+/// `vesica run` keeps for `--extend` (a scene at constant temperature) is not one.
+pub fn leftover_checkpoint(output: &Path, keep_extendable: bool) -> Option<PathBuf> {
+    let f = crate::io::reader::VesicaFile::open(output).ok()?;
+    if f.status != "complete" {
+        return None;
+    }
+    let loaded = f.loaded_scene().ok()?;
+    let cp = checkpoint::path_for(output, loaded.scene.output.checkpoint.as_deref());
+    if !cp.exists() || (keep_extendable && extendable(&loaded.scene).is_ok()) {
+        return None;
+    }
+    Some(cp)
+}
+
+/// What a kill left beside a complete run: a checkpoint nothing continues
+/// ([`leftover_checkpoint`]) and a lock file no process holds.
+pub fn leftovers(output: &Path, keep_extendable: bool) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = leftover_checkpoint(output, keep_extendable)
+        .into_iter()
+        .collect();
+    let lock = crate::io::lock::lock_path(output);
+    let complete =
+        crate::io::reader::VesicaFile::open(output).is_ok_and(|f| f.status == "complete");
+    if complete && lock.exists() && crate::io::lock::holder(output).is_none() {
+        v.push(lock);
+    }
+    v
+}
+
+/// Removes a complete run's [`leftovers`] under the output's lock (the lock file goes
+/// with the lock): what `vesica resume` does to a complete run, and a sweep to a point it
+/// skips. The files removed.
+pub fn tidy_complete(output: &Path, keep_extendable: bool) -> Result<Vec<PathBuf>, RunError> {
+    let found = leftovers(output, keep_extendable);
+    let _lock = crate::io::lock::OutputLock::acquire(output)?;
+    crate::io::finish::remove_stale(output);
+    if let Some(cp) = leftover_checkpoint(output, keep_extendable) {
+        std::fs::remove_file(&cp)
+            .map_err(|e| RunError::Failed(format!("{}: cannot remove: {e}", cp.display())))?;
+        checkpoint::remove_stale_tmp(&cp);
+    }
+    Ok(found)
+}
+
 /// Continues an interrupted run from the checkpoint beside its output file.
 pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError> {
     resume_with(
@@ -90,6 +136,8 @@ pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError>
 /// `vesica resume` with its options: see [`ResumeOptions`].
 pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunError> {
     let _lock = crate::io::lock::OutputLock::acquire(output)?;
+    // A finish killed half-way left its copy: the output itself is still the running file.
+    crate::io::finish::remove_stale(output);
     // Read what the file says, and close it before the writer reopens it for appending.
     let (status, scene_text, loaded, stored_rows) = {
         let f = crate::io::reader::VesicaFile::open(output)?;
@@ -231,8 +279,9 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
 
 /// Turns a run's file and checkpoint into those of its extension, the checkpoint first
 /// (sealed with the new scene), then the file: its `scene` attribute, status "running",
-/// and the groups the extension writes again removed. A kill between the two leaves a
-/// file that the same `--extend` continues; a kill after, one that `vesica resume` does.
+/// and the groups the extension writes again removed (in a copy renamed over it). A kill
+/// between the two leaves a file that the same `--extend` continues; a kill after, one
+/// that `vesica resume` does.
 fn start_extension(
     output: &Path,
     cp_path: &Path,
@@ -248,7 +297,11 @@ fn start_extension(
         checkpoint::write_atomic(cp_path, &sealed)
             .map_err(|e| fail(&format!("rewriting {}", cp_path.display()), &e))?;
     }
-    let f = hdf5::File::open_rw(output).map_err(|e| fail("reopening the output", &e))?;
+    // Edited in a copy renamed over the file, like the finish: a kill while HDF5
+    // rewrites its metadata never damages the complete run.
+    let staged = crate::io::atomic::TempFile::at(crate::io::finish::staging_path(output));
+    std::fs::copy(output, staged.path()).map_err(|e| fail("copying the output", &e))?;
+    let f = hdf5::File::open_rw(staged.path()).map_err(|e| fail("reopening the output", &e))?;
     let edit = || -> hdf5::Result<()> {
         for g in REWRITTEN {
             if f.link_exists(g) {
@@ -260,7 +313,11 @@ fn start_extension(
         f.flush()
     };
     edit().map_err(|e| fail("preparing the output", &e))?;
-    f.close().map_err(|e| fail("closing the output", &e))
+    f.close().map_err(|e| fail("closing the output", &e))?;
+    crate::io::fault::kill_point("extend:edited");
+    staged
+        .persist(output)
+        .map_err(|e| fail("replacing the output with its edited copy", &e))
 }
 
 /// The parts of a checkpoint that `Checkpoint::verify` does not know: the population's

@@ -56,6 +56,12 @@ impl TempFile {
         }
     }
 
+    /// A guard for the temporary `path` (nothing is created yet): a name of the caller's,
+    /// in the target's directory.
+    pub fn at(path: PathBuf) -> TempFile {
+        TempFile { path, armed: true }
+    }
+
     /// A guard for the fixed temporary name of `target` ([`fixed_temp_beside`]).
     pub fn fixed_beside(target: &Path) -> TempFile {
         TempFile {

@@ -127,7 +127,14 @@ pub fn encode(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
 /// `path` is as it was.
 pub fn write_atomic(path: &Path, cp: &Checkpoint) -> std::io::Result<()> {
     let bytes = encode(cp).map_err(std::io::Error::other)?;
-    atomic::write_atomically_fixed(path, |f| f.write_all(&bytes))
+    atomic::write_atomically_fixed(path, |f| {
+        f.write_all(&bytes)?;
+        // Written, not yet renamed: a kill here keeps the previous checkpoint.
+        super::fault::kill_point("checkpoint:writing");
+        Ok(())
+    })?;
+    super::fault::kill_point("checkpoint:written");
+    Ok(())
 }
 
 /// Reads and checks a checkpoint file: its checksum, format and version. Every failure

@@ -181,6 +181,37 @@ pub fn unreserve(file: &File, len: u64) {
     let _ = file.set_len(m.len());
 }
 
+/// The environment variable of [`kill_point`]: `NAME` or `NAME#K`.
+pub const KILL_AT: &str = "VESICA_KILL_AT";
+
+/// A deterministic fault-injection point for the kill-anywhere tests: when
+/// `VESICA_KILL_AT` is `name` (the first hit) or `name#K` (the K-th hit, from 1), the
+/// process sends itself SIGKILL here, as a user's `kill -9` at exactly this instant
+/// would. Where timing is too fine to hit an instant with a timer (between two writes of
+/// the finish), this hits it every time. Unset (always, outside tests) it costs one
+/// load of a cell.
+pub fn kill_point(name: &str) {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::OnceLock;
+    static SPEC: OnceLock<Option<(String, u64)>> = OnceLock::new();
+    static HITS: AtomicU64 = AtomicU64::new(0);
+    let spec = SPEC.get_or_init(|| {
+        let v = std::env::var(KILL_AT).ok()?;
+        Some(match v.split_once('#') {
+            Some((n, k)) => (n.to_string(), k.parse().unwrap_or(1)),
+            None => (v, 1),
+        })
+    });
+    if let Some((want, k)) = spec {
+        if want == name && HITS.fetch_add(1, Ordering::SeqCst) + 1 == *k {
+            // SAFETY: signalling this process; SIGKILL cannot be caught.
+            unsafe {
+                libc::kill(libc::getpid(), libc::SIGKILL);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,6 +6,7 @@ pub mod best;
 pub mod checkpoint;
 pub mod export;
 pub mod fault;
+pub mod finish;
 pub mod h5;
 pub mod h5md;
 pub mod lock;

@@ -45,16 +45,42 @@ fn bad(file: &Path, msg: impl std::fmt::Display) -> InputError {
     InputError(format!("{}: {msg}", file.display()))
 }
 
+/// Why `path` does not open as HDF5, in one line a user can act on: missing, a
+/// directory, not HDF5, or damaged (with what to do about a run killed mid-write).
+pub fn unreadable(path: &Path, e: &hdf5::Error) -> InputError {
+    let text = e.to_string();
+    let why = match std::fs::metadata(path) {
+        Err(e) => return bad(path, crate::io::fault::describe_io(&e)),
+        Ok(m) if m.is_dir() => return bad(path, "is a directory, not a vesica file"),
+        Ok(m) if !m.is_file() => return bad(path, "not a regular file"),
+        Ok(m) if m.len() == 0 => "empty".to_string(),
+        Ok(_) if text.contains("h5clear") => {
+            return bad(
+                path,
+                "was killed while in SWMR mode: clear its flag with `h5clear -s` (from \
+                 hdf5-tools) first, then `vesica resume` it",
+            )
+        }
+        Ok(_) if text.contains("signature") => {
+            return bad(path, "not an HDF5 file (no HDF5 signature)")
+        }
+        Ok(_) if text.contains("truncated") => "truncated".to_string(),
+        Ok(_) => "damaged".to_string(),
+    };
+    bad(
+        path,
+        format!(
+            "an HDF5 file that cannot be read ({why}); if it is a run killed while it was \
+             being created or written, nothing can resume it: run its scene again with \
+             `vesica run SCENE -o {} --force`",
+            crate::io::provenance::shell_quote(&path.display().to_string())
+        ),
+    )
+}
+
 impl VesicaFile {
     pub fn open(path: &Path) -> Result<VesicaFile, InputError> {
-        let file = hdf5::File::open(path).map_err(|e| {
-            let hint = if e.to_string().contains("h5clear") {
-                " (a file killed while in SWMR mode needs `h5clear -s` from hdf5-tools first)"
-            } else {
-                ""
-            };
-            bad(path, format!("cannot open as HDF5: {e}{hint}"))
-        })?;
+        let file = hdf5::File::open(path).map_err(|e| unreadable(path, &e))?;
         let format = read_attr_str(&file, "format")
             .map_err(|_| bad(path, "not a vesica file (no `format` attribute)"))?;
         if format != FORMAT {

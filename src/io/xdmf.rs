@@ -302,25 +302,7 @@ fn render(l: &Layout, h5_ref: &str, source_name: &str) -> String {
 /// datasets (module doc). Atomic: a temporary file renamed into place; an existing
 /// `xdmf` is replaced. Errors name the file and the problem.
 pub fn write_xdmf(h5: &Path, xdmf: &Path) -> Result<(), InputError> {
-    if xdmf.file_name().is_none() || xdmf.as_os_str().to_string_lossy().ends_with('/') {
-        return Err(bad(xdmf, "not a file name"));
-    }
-    if xdmf.is_dir() {
-        return Err(bad(xdmf, "is a directory"));
-    }
-    let layout = read_layout(h5)?;
-    let rel = relative_to(h5, xdmf)?;
-    let rel = rel.to_str().ok_or_else(|| {
-        bad(
-            h5,
-            "the path is not valid UTF-8, which an XDMF file cannot name",
-        )
-    })?;
-    let name = h5
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let text = render(&layout, rel, &name);
+    let text = describe(h5, h5, xdmf)?;
     let cannot = |e: io::Error| InputError(format!("{}: cannot write: {e}", xdmf.display()));
     let mut staged = Staged::new();
     staged
@@ -328,6 +310,30 @@ pub fn write_xdmf(h5: &Path, xdmf: &Path) -> Result<(), InputError> {
         .map_err(cannot)?;
     staged.commit().map_err(cannot)?;
     Ok(())
+}
+
+/// The XDMF text for `xdmf` describing the layout of `source` under the name `named`
+/// (the same file, or the finish stage's copy of it that becomes `named`).
+pub fn describe(source: &Path, named: &Path, xdmf: &Path) -> Result<String, InputError> {
+    if xdmf.file_name().is_none() || xdmf.as_os_str().to_string_lossy().ends_with('/') {
+        return Err(bad(xdmf, "not a file name"));
+    }
+    if xdmf.is_dir() {
+        return Err(bad(xdmf, "is a directory"));
+    }
+    let layout = read_layout(source)?;
+    let rel = relative_to(named, xdmf)?;
+    let rel = rel.to_str().ok_or_else(|| {
+        bad(
+            named,
+            "the path is not valid UTF-8, which an XDMF file cannot name",
+        )
+    })?;
+    let name = named
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok(render(&layout, rel, &name))
 }
 
 /// The XDMF file written beside an output: `OUT.h5` -> `OUT.xdmf`.

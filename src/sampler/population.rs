@@ -148,6 +148,11 @@ pub struct Population<C: Chain + Respawn> {
     sweeps: u64,
     /// Scratch, reused by every step.
     scratch: Vec<f64>,
+    /// The position each replica had at the last [`Population::take_lineage`] (identity
+    /// until a resampling): a caller that keeps per-position records (the driver's move
+    /// counters at the last sample) re-bases them by it. Never in a checkpoint: the
+    /// driver takes it after every block, before any checkpoint.
+    lineage: Vec<usize>,
 }
 
 impl<C: Chain + Respawn> Population<C> {
@@ -175,6 +180,7 @@ impl<C: Chain + Respawn> Population<C> {
             temperature: None,
             sweeps: 0,
             scratch: Vec::with_capacity(r),
+            lineage: (0..r).collect(),
         }
     }
 
@@ -211,7 +217,18 @@ impl<C: Chain + Respawn> Population<C> {
             temperature: st.temperature,
             sweeps: st.sweeps,
             scratch: Vec::with_capacity(r),
+            lineage: (0..r).collect(),
         }
+    }
+
+    /// Where each replica was at the previous call (replica i descends from the one at
+    /// position `lineage[i]`, a clone carrying its parent's move counters), or None if
+    /// no resampling moved any since.
+    pub fn take_lineage(&mut self) -> Option<Vec<usize>> {
+        let identity = self.lineage.iter().enumerate().all(|(i, &p)| i == p);
+        let r = self.lineage.len();
+        let l = std::mem::replace(&mut self.lineage, (0..r).collect());
+        (!identity).then_some(l)
     }
 
     pub fn len(&self) -> usize {
@@ -430,10 +447,12 @@ impl<C: Chain + Respawn> Population<C> {
         let old = std::mem::take(&mut self.chains);
         let mut chains = Vec::with_capacity(r);
         let mut ancestors = Vec::with_capacity(r);
-        for ((chain, &k), &a) in old.into_iter().zip(n).zip(&self.ancestors) {
+        let mut lineage = Vec::with_capacity(r);
+        for (i, ((chain, &k), &a)) in old.into_iter().zip(n).zip(&self.ancestors).enumerate() {
             if k == 0 {
                 continue;
             }
+            lineage.extend(std::iter::repeat_n(self.lineage[i], k));
             // The original keeps its stream and comes first among its copies.
             let clones: Vec<C> = (1..k)
                 .map(|j| chain.respawn(stream(self.seed, CLONE_BASE + self.clones + j as u64 - 1)))
@@ -446,6 +465,7 @@ impl<C: Chain + Respawn> Population<C> {
         debug_assert_eq!(chains.len(), r);
         self.chains = chains;
         self.ancestors = ancestors;
+        self.lineage = lineage;
         self.log_weights.iter_mut().for_each(|lw| *lw = 0.0);
     }
 }

@@ -143,6 +143,10 @@ pub fn run_sweep_with(
     let mut queue: Vec<(usize, Plan)> = Vec::with_capacity(plans.len());
     for &(i, plan) in &plans {
         if plan == Plan::Skip {
+            // What a kill after its finish left: its checkpoint and lock file (best
+            // effort: a point another task holds is left to it).
+            let p = sweep.point(i)?;
+            let _ = crate::driver::tidy_complete(&dir.join(&p.file_name), false);
             actions[i] = Action::Skipped;
         } else {
             queue.push((i, plan));

@@ -303,11 +303,27 @@ fn next_step(
             Some(p) => format!("wait for it, or stop it with `kill -INT {p}` (it then writes a checkpoint and exits 130)"),
             None => "wait for it to finish".into(),
         },
-        ("complete", None) => format!("nothing to resume; measure it with `vesica analyze {name}`, view it with `vesica export {name} --format xdmf -o OUT.xdmf`"),
+        ("complete", None) if !crate::driver::leftovers(file, true).is_empty() => format!(
+            "complete, but a kill after its finish left {}: `vesica resume {name}` removes it",
+            crate::driver::leftovers(file, true)
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" and ")
+        ),
+        ("complete", None) => {
+            let xdmf = crate::io::xdmf::xdmf_path(file);
+            let view = if xdmf.exists() {
+                format!("view it in ParaView with {}", provenance::shell_quote(&xdmf.display().to_string()))
+            } else {
+                format!("view it with `vesica export {name} --format xdmf -o OUT.xdmf`")
+            };
+            format!("nothing to resume; measure it with `vesica analyze {name}`, {view}")
+        }
         (_, None) if resumable => format!("continue it with `vesica resume {name}`"),
-        (_, None) if cp.is_some() => "the checkpoint cannot be resumed from (see above); run the scene again".into(),
-        ("running", None) => "no process writes it and there is no checkpoint: it was killed before its first checkpoint; run the scene again".into(),
-        _ => "there is no checkpoint to resume from; run the scene again".into(),
+        (_, None) if cp.is_some() => format!("the checkpoint cannot be resumed from (see above); run the scene again with `vesica run SCENE -o {name} --force`"),
+        ("running", None) => format!("no process writes it and there is no checkpoint: it was killed before its first checkpoint; run the scene again with `vesica run SCENE -o {name} --force`"),
+        _ => format!("there is no checkpoint to resume from; run the scene again with `vesica run SCENE -o {name} --force`"),
     }
 }
 

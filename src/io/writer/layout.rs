@@ -37,8 +37,6 @@ pub(super) struct FileState {
     pub(super) file: Option<hdf5::File>,
     pub(super) path: PathBuf,
     pub(super) swmr: bool,
-    pub(super) slots: usize,
-    pub(super) n: usize,
     pub(super) terms: Vec<&'static str>,
     /// The growing datasets (closed before a SWMR file is reopened).
     pub(super) rows: Option<Rows>,
@@ -148,6 +146,7 @@ impl FileState {
     /// Creates the series (`resume = None`) or reopens them cut to (samples, frames) rows.
     pub(super) fn new(
         file: hdf5::File,
+        path: &Path,
         info: &RunInfo,
         resume: Option<(usize, usize)>,
         swmr: bool,
@@ -214,11 +213,9 @@ impl FileState {
             file.start_swmr()?;
         }
         Ok(FileState {
-            path: PathBuf::from(file.filename()),
+            path: path.to_path_buf(),
             file: Some(file),
             swmr,
-            slots: r,
-            n,
             terms: info.terms.clone(),
             rows: Some(rows_),
             last_flush: Instant::now(),
@@ -245,6 +242,7 @@ impl FileState {
     }
 
     pub(super) fn flush(&mut self) -> Result<(), Fail> {
+        fault::kill_point("flush");
         self.file()?.flush().map_err(self.h5("a flush"))?;
         self.space.flushed();
         self.last_flush = Instant::now();
@@ -372,7 +370,7 @@ impl FileState {
         self.space.ensure(bytes, what).map_err(Fail::Clean)
     }
 
-    pub(super) fn write(&mut self, rec: Record) -> Result<(), Fail> {
+    pub(super) fn write(&mut self, rec: Record, shared: &Shared) -> Result<(), Fail> {
         match rec {
             Record::Sample(s) => {
                 let need = self.rows()?.sample_bytes();
@@ -412,7 +410,6 @@ impl FileState {
                 rows.frame_types.push(&f.types).map_err(bad)?;
                 self.flush()?;
             }
-            Record::Final(f) => self.write_final(&f)?,
             Record::Checkpoint(cp, path) => {
                 self.flush()?;
                 checkpoint::write_atomic(&path, &cp).map_err(|e| {
@@ -422,6 +419,10 @@ impl FileState {
                         describe_io(&e)
                     ))
                 })?;
+                *shared
+                    .last_checkpoint
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner()) = Some((path.clone(), cp.done));
                 self.last_checkpoint = Some((path, cp.done));
             }
             Record::Interrupted => {

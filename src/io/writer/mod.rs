@@ -38,18 +38,25 @@ mod layout;
 mod records;
 mod space;
 
+pub use finalize::{write_final_records, FinalLayout};
 use layout::{h5_fail, h5_fail_msg, write_header, FileState};
 pub use records::{Final, Frame, RunInfo, Sample};
 pub use space::default_reserve;
 use space::{header_bytes, Space, FLUSH_SLACK};
 
 pub const FORMAT: &str = "vesica";
+
+/// The staging name of a new output until its header is on disk: `OUT.h5.creating`.
+pub fn creating_path(output: &Path) -> PathBuf {
+    let mut s = output.as_os_str().to_owned();
+    s.push(".creating");
+    PathBuf::from(s)
+}
 pub const FORMAT_VERSION: i64 = 1;
 
 enum Record {
     Sample(Sample),
     Frame(Frame),
-    Final(Box<Final>),
     /// Flush the file, then write the checkpoint (so it never claims unflushed rows).
     Checkpoint(Box<Checkpoint>, PathBuf),
     /// Mark the file interrupted (a checkpoint was written before).
@@ -62,6 +69,8 @@ enum Record {
 #[derive(Default)]
 struct Shared {
     failure: Mutex<Option<String>>,
+    /// The last checkpoint that reached the disk: (path, sweeps done).
+    last_checkpoint: Mutex<Option<(PathBuf, u64)>>,
 }
 
 pub struct Writer {
@@ -70,6 +79,8 @@ pub struct Writer {
     shared: Arc<Shared>,
     /// Made by `create` (not reopened by `append`).
     created: bool,
+    /// The shapes of the final records.
+    layout: FinalLayout,
     pub path: PathBuf,
 }
 
@@ -104,26 +115,47 @@ impl Writer {
                 )));
             }
         }
+        // Made under a staging name and linked into place once its header and series
+        // are on disk: a kill at any instant of the creation leaves no output, never an
+        // unreadable one (the staging file is the next run's to remove).
+        let staging = creating_path(path);
+        let _ = std::fs::remove_file(&staging);
         let file = if swmr {
             hdf5::File::with_options()
                 .with_fapl(|p| p.libver_v110())
-                .create_excl(path)
+                .create_excl(&staging)
         } else {
-            hdf5::File::create_excl(path)
+            hdf5::File::create_excl(&staging)
         }
         .map_err(|e| h5_fail(path, "cannot create the output", &e))?;
+        fault::kill_point("create:opened");
         let made = (|| -> Result<FileState, String> {
-            let mut space = Space::open(path, window)?;
+            let mut space = Space::open(&staging, window)?.named(path);
             space.ensure(start, "creating the output")?;
             write_header(&file, info).map_err(|e| h5_fail_msg(path, "writing the header", &e))?;
-            FileState::new(file, info, None, swmr, space)
-                .map_err(|e| h5_fail_msg(path, "creating the series", &e))
+            fault::kill_point("create:header");
+            let mut state = FileState::new(file, path, info, None, swmr, space)
+                .map_err(|e| h5_fail_msg(path, "creating the series", &e))?;
+            state
+                .flush()
+                .map_err(|_| format!("{}: flushing the new output failed", path.display()))?;
+            fault::kill_point("create:flushed");
+            // A hard link never replaces: an output that appeared meanwhile stays.
+            std::fs::hard_link(&staging, path).map_err(|e| {
+                format!(
+                    "{}: cannot create the output: {}",
+                    path.display(),
+                    crate::io::fault::describe_io(&e)
+                )
+            })?;
+            let _ = std::fs::remove_file(&staging);
+            Ok(state)
         })();
         match made {
-            Ok(state) => Ok(Self::spawn(state, path, true)),
+            Ok(state) => Ok(Self::spawn(state, path, true, info)),
             Err(m) => {
                 // Created here a moment ago: leave nothing behind.
-                let _ = std::fs::remove_file(path);
+                let _ = std::fs::remove_file(&staging);
                 Err(hdf5::Error::from(m))
             }
         }
@@ -158,11 +190,11 @@ impl Writer {
         }
         attr_str(&file, "status", "running")?;
         crate::io::provenance::begin(&file, false)?;
-        let state = FileState::new(file, info, Some((samples, frames)), swmr, space)?;
-        Ok(Self::spawn(state, path, false))
+        let state = FileState::new(file, path, info, Some((samples, frames)), swmr, space)?;
+        Ok(Self::spawn(state, path, false, info))
     }
 
-    fn spawn(state: FileState, path: &Path, created: bool) -> Writer {
+    fn spawn(state: FileState, path: &Path, created: bool, info: &RunInfo) -> Writer {
         let (tx, rx) = bounded::<Record>(256);
         let shared = Arc::new(Shared::default());
         let sh = shared.clone();
@@ -186,7 +218,7 @@ impl Writer {
                     if failed {
                         continue;
                     }
-                    if let Err(f) = state.write(rec) {
+                    if let Err(f) = state.write(rec, &sh) {
                         failed = true;
                         state.fail(f, &sh);
                     }
@@ -203,6 +235,11 @@ impl Writer {
             handle: Some(handle),
             shared,
             created,
+            layout: FinalLayout {
+                terms: info.terms.clone(),
+                slots: info.slots,
+                n: info.mesh.n_vertices(),
+            },
             path: path.to_path_buf(),
         }
     }
@@ -262,11 +299,21 @@ impl Writer {
         self.send(Record::Frame(f));
     }
 
-    /// Writes the final records and closes the file. On Err the file holds the run as
-    /// at its last flush (status not "complete") and the last checkpoint is untouched.
+    /// Closes the running file and finishes it ([`crate::io::finish`]): the final
+    /// records, the H5MD view, status "complete" and the .xdmf beside it, all at once.
+    /// On Err the file holds the run as at its last flush (status "running") and the
+    /// last checkpoint is untouched; the checkpoint is the caller's to remove on Ok.
     pub fn finish(mut self, f: Final) -> hdf5::Result<()> {
-        self.send(Record::Final(Box::new(f)));
-        self.close()
+        self.close()?;
+        crate::io::fault::kill_point("finish:running-closed");
+        let last = self
+            .shared
+            .last_checkpoint
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
+        crate::io::finish::finish(&self.path, &self.layout, &f, last.as_ref())
+            .map_err(hdf5::Error::from)
     }
 
     /// Closes the file without a final record (status stays "running"). Err is the

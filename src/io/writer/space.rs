@@ -44,6 +44,12 @@ impl Space {
 
     /// Makes sure `more` bytes (and all still pending) can be written and flushed; Err
     /// (disk full, one line) before anything is written otherwise.
+    /// The name messages give the file (the output, for its staging copy).
+    pub(super) fn named(mut self, path: &Path) -> Space {
+        self.path = path.to_path_buf();
+        self
+    }
+
     pub(super) fn ensure(&mut self, more: u64, what: &str) -> Result<(), String> {
         let size = self
             .fd

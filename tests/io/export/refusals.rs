@@ -33,7 +33,7 @@ fn bad_files_and_bad_indices_are_one_line_refusals_that_write_nothing() {
     refused(
         e(&junk, Format::Ply, &out, 0, None, false),
         &junk,
-        "cannot open as HDF5",
+        "not an HDF5 file",
     );
     let other = dir.path().join("other.h5");
     hdf5::File::create(&other)
