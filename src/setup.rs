@@ -73,7 +73,26 @@ pub fn resolve_types(
             let eps = m.eps.expect("validated");
             let kappa = match (m.kappa, m.fvk) {
                 (Some(k), _) => k,
-                (None, Some(g)) => Continuum::kappa_for_gamma(eps, g, mesh.radius),
+                (None, Some(g)) => {
+                    let k = Continuum::kappa_for_gamma(eps, g, mesh.radius);
+                    // Derived, so checked like a given value: finite and > 0 (an fvk near
+                    // 0 or near the largest float gives inf or 0, and no run).
+                    if !(k.is_finite() && k > 0.0 && (eps / k).is_finite()) {
+                        return Err(InputError::at(
+                            file,
+                            "material.fvk",
+                            format!(
+                                "{} is out of range: on this mesh (R = {:.3}) it gives a \
+                                 bending rigidity kappa~ = {}, which must be a finite number \
+                                 > 0 (kappa~ falls as fvk grows)",
+                                crate::scene::message::Num(g),
+                                mesh.radius,
+                                crate::scene::message::Num(k)
+                            ),
+                        ));
+                    }
+                    k
+                }
                 (None, None) => unreachable!("validated"),
             };
             Ok(vec![TypeInfo {
@@ -259,6 +278,12 @@ pub fn load_initial(
         return Ok(None);
     };
     let here = |m: String| InputError::at(&loaded.path, "initial.from", m);
+    // stat first: HDF5 would wait for ever on a FIFO.
+    if !std::fs::metadata(&spec.from).is_ok_and(|m| m.is_file())
+        && std::path::Path::new(&spec.from).exists()
+    {
+        return Err(here(format!("{}: not a regular file", spec.from)));
+    }
     let stored = crate::io::reader::read_slot(std::path::Path::new(&spec.from), spec.slot)
         .map_err(|e| here(e.0))?;
     let (x, t) = (&stored.x, &stored.types);

@@ -119,6 +119,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
     // Before anything is written: the checkpoint must be the run's own file, and the
     // run must fit in memory.
     let cp_path = checkpoint::path_for(&opts.output, scene.output.checkpoint.as_deref());
+    paths::check_output_path(loaded, &opts.output)?;
     paths::check_checkpoint_path(loaded, &opts.output, &cp_path)?;
     let n = crate::setup::vertex_count(scene.mesh.p, scene.mesh.q);
     check_memory(&loaded.path, scene, n as usize)?;

@@ -33,6 +33,30 @@ fn beside(output: &Path, suffix: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The output of a run of `loaded` must not be one of its inputs (the scene, a base, the
+/// `[initial]` file), with or without `--force`: a mistyped `-o` never replaces them.
+pub(super) fn check_output_path(loaded: &LoadedScene, output: &Path) -> Result<(), InputError> {
+    let me = identity(output);
+    let mut inputs: Vec<(PathBuf, String)> = vec![(loaded.path.clone(), "the scene file".into())];
+    for b in &loaded.bases {
+        inputs.push((b.clone(), format!("the base scene {}", b.display())));
+    }
+    if let Some(i) = &loaded.scene.initial {
+        inputs.push((
+            PathBuf::from(&i.from),
+            format!("the initial configuration's file ({})", i.from),
+        ));
+    }
+    match inputs.iter().find(|(p, _)| identity(p) == me) {
+        Some((_, what)) => Err(InputError(format!(
+            "{}: the output is {what}, an input of the run; name another output with -o \
+             (--force never replaces an input)",
+            output.display()
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// Checks the checkpoint path `cp` of a run of `loaded` to `output` (see the module
 /// comment); Err names the scene file and `output.checkpoint` (or the default path).
 pub(super) fn check_checkpoint_path(

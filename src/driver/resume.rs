@@ -160,11 +160,20 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
     let mut scene = old.clone();
     if let Some(m) = o.extend {
         extendable(old).map_err(|why| bad(format!("--extend: cannot extend this run: {why}")))?;
-        scene.sampler.sweeps = old.sampler.sweeps.checked_add(m).ok_or_else(|| {
-            bad(format!(
-                "--extend {m}: the total number of sweeps overflows"
-            ))
-        })?;
+        // TOML integers (the stored scene) are i64: a total beyond is out of range too.
+        scene.sampler.sweeps = old
+            .sampler
+            .sweeps
+            .checked_add(m)
+            .filter(|&t| t <= i64::MAX as u64)
+            .ok_or_else(|| {
+                bad(format!(
+                    "--extend {m}: out of range: the run's {} sweeps plus {m} must be at \
+                     most {} sweeps",
+                    old.sampler.sweeps,
+                    i64::MAX
+                ))
+            })?;
         scene.validate(&loaded.path)?;
         if complete && !cp_path.exists() {
             return Err(bad(format!(
@@ -206,6 +215,7 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
         stored_frames: stored_rows.1,
         every: Some((scene.output.sample_every, scene.output.frame_every)),
         ladder: fixed_ladder,
+        hmc: crate::setup::hmc_params(scene),
     })?;
     if complete && cp.done != old.sampler.sweeps {
         return Err(bad(format!(

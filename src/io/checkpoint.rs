@@ -219,6 +219,7 @@ pub fn decode(text: &[u8]) -> Result<Checkpoint, String> {
                 .into(),
         );
     }
+    check_word_positions(body)?;
     let cp: Checkpoint = serde_json::from_slice(body).map_err(|e| corrupt(&e))?;
     if cp.format != FORMAT || cp.format_version != header.format_version {
         return Err(format!(
@@ -274,6 +275,72 @@ pub struct Expected<'a> {
     pub every: Option<(u64, u64)>,
     /// The base ladder the scene fixes (None for an adaptive ladder).
     pub ladder: Option<&'a [f64]>,
+    /// The scene's HMC parameters (None: no HMC): every chain's must be these.
+    pub hmc: Option<crate::mc::HmcParams>,
+}
+
+/// ChaCha's word position is a 64-bit block counter times 16 words: a larger one (which
+/// the crate would silently wrap) cannot come from a run.
+const MAX_WORD_POS: u128 = 1 << 68;
+
+/// Every `"word_pos":N` of the body below 2^68: read from the text, because the RNG's
+/// deserialiser wraps a larger value silently (to a stream no run ever drew).
+fn check_word_positions(body: &[u8]) -> Result<(), String> {
+    const KEY: &[u8] = b"\"word_pos\":";
+    let mut i = 0;
+    while let Some(k) = body[i..].windows(KEY.len()).position(|w| w == KEY) {
+        let start = i + k + KEY.len();
+        let digits: Vec<u8> = body[start..]
+            .iter()
+            .take_while(|b| b.is_ascii_digit())
+            .copied()
+            .collect();
+        let text = String::from_utf8_lossy(&digits);
+        match text.parse::<u128>() {
+            Ok(v) if v < MAX_WORD_POS => {}
+            _ => {
+                return Err(format!(
+                    "a random stream's word position {} is out of range (below 2^68)",
+                    clip(&text)
+                ))
+            }
+        }
+        i = start;
+    }
+    Ok(())
+}
+
+fn check_rng(what: &str, rng: &rand_chacha::ChaCha8Rng) -> Result<(), String> {
+    if rng.get_word_pos() >= MAX_WORD_POS {
+        return Err(format!(
+            "{what}: word position {} is out of range (below 2^68)",
+            rng.get_word_pos()
+        ));
+    }
+    Ok(())
+}
+
+/// A chain's HMC state against the scene's parameters: the same parameters (a
+/// checkpoint never overrides the scene's), a finite step > 0, finite adaptation sums.
+fn check_hmc(c: &ChainState, want: Option<&crate::mc::HmcParams>) -> Result<(), String> {
+    match (&c.hmc, want) {
+        (None, None) => Ok(()),
+        (Some(_), None) => Err("hmc: HMC state, but the scene has no [sampler.hmc]".into()),
+        (None, Some(_)) => Err("hmc: missing, but the scene has [sampler.hmc]".into()),
+        (Some(h), Some(p)) => {
+            if h.params != *p {
+                return Err("hmc.params differ from the scene's [sampler.hmc]".into());
+            }
+            if !(h.dt.is_finite() && h.dt > 0.0) {
+                return Err(format!("hmc.dt = {}, expected a finite number > 0", h.dt));
+            }
+            let a = &h.adaptation;
+            if ![a.h_bar, a.mu, a.log_dt_bar].iter().all(|v| v.is_finite()) {
+                return Err("hmc.adaptation holds a non-finite number".into());
+            }
+            Ok(())
+        }
+    }
 }
 
 impl Checkpoint {
@@ -417,9 +484,15 @@ impl Checkpoint {
                 ));
             }
             check_swapper(c, n_types).map_err(|m| at(format!("swapper: {m}")))?;
+            check_rng("rng", &c.rng).map_err(&at)?;
+            check_hmc(c, x.hmc.as_ref()).map_err(&at)?;
         }
 
         let e = &self.engine;
+        check_rng("engine.rng", &e.rng)?;
+        if let Some(p) = &self.population {
+            check_rng("population.rng", &p.rng)?;
+        }
         len("engine.ladder", e.ladder.len(), r)?;
         if let Some(t) = e.ladder.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
             return Err(format!("engine.ladder holds {t}"));

@@ -9,6 +9,7 @@ pub mod fault;
 pub mod finish;
 pub mod h5;
 pub mod h5md;
+pub mod input;
 pub mod lock;
 pub mod provenance;
 pub mod reader;

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use super::message::{clip, toml_syntax};
 use super::InputError;
 
-/// Bases deeper than this are refused (a chain that long is a mistake, not a design).
+/// More bases than this in one chain are refused (a chain that long is a mistake, not a
+/// design); the chain holds the scene itself and its bases so far.
 const MAX_DEPTH: usize = 64;
 
 /// A file's text as a TOML table, refusing NUL bytes with their position.
@@ -59,7 +60,7 @@ fn resolve_in(
     let dir = path.parent().unwrap_or(Path::new(""));
     let base_path = dir.join(name);
     let shown = clip(&base_path.display().to_string());
-    let text = std::fs::read_to_string(&base_path)
+    let text = crate::io::input::read_text(&base_path)
         .map_err(|e| fail(format!("cannot read {shown}: {e}")))?;
     let id = identity(&base_path);
     if let Some(i) = chain.iter().position(|p| *p == id) {
@@ -70,7 +71,7 @@ fn resolve_in(
             .collect();
         return Err(fail(format!("a cycle of bases: {}", cycle.join(" -> "))));
     }
-    if chain.len() >= MAX_DEPTH {
+    if chain.len() > MAX_DEPTH {
         return Err(fail(format!("more than {MAX_DEPTH} bases deep")));
     }
     let base_table = read_table(&base_path, &text).map_err(|e| fail(e.0))?;

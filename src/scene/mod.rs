@@ -36,7 +36,7 @@ pub struct LoadedScene {
 
 /// Reads a scene, applies `key.path=value` overrides, checks every value.
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, InputError> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::io::input::read_text(path)
         .map_err(|e| InputError(format!("{}: cannot read scene: {e}", path.display())))?;
     parse(path, &text, overrides)
 }

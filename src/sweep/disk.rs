@@ -36,8 +36,10 @@ pub(super) enum Plan {
 pub(super) enum Refusal {
     /// Another process has the output open for writing.
     Busy,
-    /// Complete, but made by another scene, and no `--force`.
+    /// Made by another scene (complete or not), and no `--force`.
     OtherScene,
+    /// Not a vesica file (another program's, or damaged), and no `--force`.
+    Foreign,
 }
 
 /// Two scenes are the same when their fully resolved TOML is: unlike `==` on the
@@ -72,20 +74,25 @@ pub(super) fn inspect(path: &Path, scene: &Scene) -> OnDisk {
 }
 
 /// The plan for a point whose output is `on_disk`. `has_checkpoint`: the output's
-/// checkpoint exists. With `force`, a complete output of another scene is run again
-/// (without, it is refused); nothing else changes: a complete output of the same scene
-/// is still skipped and an interrupted one resumed.
+/// checkpoint exists. A file this sweep did not make (another scene's, complete or not,
+/// or no vesica file at all: another program's, or damaged) is refused without `force`
+/// and run again with it; nothing else changes: a complete output of the same scene is
+/// still skipped and an interrupted one resumed.
 pub(super) fn decide(on_disk: &OnDisk, has_checkpoint: bool, force: bool) -> Result<Plan, Refusal> {
     match on_disk {
         // Even --force never removes a file another process is writing.
         OnDisk::Busy => Err(Refusal::Busy),
-        OnDisk::Missing | OnDisk::Unreadable => Ok(Plan::Fresh),
-        OnDisk::File { status, same_scene } if status == "complete" => match (same_scene, force) {
-            (true, _) => Ok(Plan::Skip),
-            (false, true) => Ok(Plan::Fresh),
-            (false, false) => Err(Refusal::OtherScene),
-        },
-        OnDisk::File { same_scene, .. } => Ok(if *same_scene && has_checkpoint {
+        OnDisk::Missing => Ok(Plan::Fresh),
+        OnDisk::Unreadable if force => Ok(Plan::Fresh),
+        OnDisk::Unreadable => Err(Refusal::Foreign),
+        OnDisk::File {
+            same_scene: false, ..
+        } if force => Ok(Plan::Fresh),
+        OnDisk::File {
+            same_scene: false, ..
+        } => Err(Refusal::OtherScene),
+        OnDisk::File { status, .. } if status == "complete" => Ok(Plan::Skip),
+        OnDisk::File { .. } => Ok(if has_checkpoint {
             Plan::Resume
         } else {
             Plan::Fresh
@@ -112,9 +119,16 @@ pub(super) fn plan_point(
             output.display()
         )),
         Refusal::OtherScene => InputError(format!(
-            "{}: point {index} ({label}): {} is complete but was made by another scene \
-             (was the sweep or its base scene changed?); use --force to re-run such points, \
-             or another output directory",
+            "{}: point {index} ({label}): {} was made by another scene (was the sweep or \
+             its base scene changed?); use --force to re-run such points, or another \
+             output directory",
+            file.display(),
+            output.display()
+        )),
+        Refusal::Foreign => InputError(format!(
+            "{}: point {index} ({label}): {} is not a readable vesica file (another \
+             program's, or damaged by a kill); nothing was touched: use another output \
+             directory, or --force to replace it",
             file.display(),
             output.display()
         )),
@@ -163,6 +177,48 @@ pub(super) fn lock_dir(dir: &Path, exclusive: bool) -> Result<Option<std::fs::Fi
     }
 }
 
+/// `dir/summary.csv` and `dir/summary.h5` must be this sweep's own (the CSV's header
+/// line is this sweep's; the HDF5 file a vesica sweep summary) unless `force`: a sweep
+/// never replaces another program's or another sweep's summary unasked.
+pub(super) fn check_summaries(
+    file: &Path,
+    dir: &Path,
+    header: &str,
+    force: bool,
+) -> Result<(), InputError> {
+    if force {
+        return Ok(());
+    }
+    let refuse = |p: &Path, why: &str| {
+        InputError(format!(
+            "{}: {} {why}; nothing was touched: use another output directory, or --force \
+             to replace it",
+            file.display(),
+            p.display()
+        ))
+    };
+    let csv = dir.join("summary.csv");
+    if csv.exists() {
+        let text = crate::io::input::read_text(&csv).unwrap_or_default();
+        if text.lines().next() != Some(header) {
+            return Err(refuse(
+                &csv,
+                "is not this sweep's summary (its header differs)",
+            ));
+        }
+    }
+    let h5 = dir.join("summary.h5");
+    if h5.exists() {
+        let ours = hdf5::File::open(&h5).is_ok_and(|f| {
+            read_attr_str(&f, "format").ok().as_deref() == Some(super::summary::SUMMARY_FORMAT)
+        });
+        if !ours {
+            return Err(refuse(&h5, "is not a vesica sweep summary"));
+        }
+    }
+    Ok(())
+}
+
 /// Removes a stale output and its checkpoint before a fresh run.
 pub(super) fn remove_stale(output: &Path) -> Result<(), RunError> {
     for p in [output.to_path_buf(), checkpoint::path_for(output, None)] {
@@ -201,14 +257,23 @@ mod tests {
                 decide(&file("running", true), false, force),
                 Ok(Plan::Fresh)
             );
-            assert_eq!(
-                decide(&file("interrupted", false), true, force),
-                Ok(Plan::Fresh)
-            );
             assert_eq!(decide(&OnDisk::Missing, false, force), Ok(Plan::Fresh));
-            assert_eq!(decide(&OnDisk::Unreadable, true, force), Ok(Plan::Fresh));
             assert_eq!(decide(&OnDisk::Busy, false, force), Err(Refusal::Busy));
         }
+        // Files the sweep did not make: refused unless --force.
+        assert_eq!(
+            decide(&file("interrupted", false), true, false),
+            Err(Refusal::OtherScene)
+        );
+        assert_eq!(
+            decide(&file("interrupted", false), true, true),
+            Ok(Plan::Fresh)
+        );
+        assert_eq!(
+            decide(&OnDisk::Unreadable, true, false),
+            Err(Refusal::Foreign)
+        );
+        assert_eq!(decide(&OnDisk::Unreadable, true, true), Ok(Plan::Fresh));
         assert_eq!(
             decide(&file("complete", false), false, false),
             Err(Refusal::OtherScene)

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use super::disk::{lock_dir, plan_point, remove_stale, Plan};
+use super::disk::{check_summaries, lock_dir, plan_point, remove_stale, Plan};
 use super::plan::{open, Sweep};
 use super::progress::{duration_text, SweepProgress};
 use super::summary::{read_row, write_summary};
@@ -123,11 +123,17 @@ pub fn run_sweep_with(
         None => (0..n).collect(),
     };
     for &i in &mine {
-        sweep.point(i)?;
+        let p = sweep.point(i)?;
+        // Memory too, before anything is created: named by the sweep file and point.
+        let sc = &p.scene.scene;
+        let n = crate::setup::vertex_count(sc.mesh.p, sc.mesh.q) as usize;
+        crate::setup::check_memory(file, sc, n)
+            .map_err(|e| InputError(format!("{} (point {i}: {})", e.0, p.label(&sweep.keys))))?;
     }
     std::fs::create_dir_all(dir)
         .map_err(|e| InputError(format!("{}: cannot create directory: {e}", dir.display())))?;
     let _lock = lock_dir(dir, task_index.is_none())?;
+    check_summaries(file, dir, &super::summary::csv_header(&sweep.keys), force)?;
     let mut plans: Vec<(usize, Plan)> = Vec::with_capacity(mine.len());
     for &i in &mine {
         let p = sweep.point(i)?;

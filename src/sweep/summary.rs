@@ -174,6 +174,15 @@ fn output_name(r: &PointReport) -> String {
         .map_or(String::new(), |s| s.to_string_lossy().into_owned())
 }
 
+/// The CSV's header line (no newline): how a sweep knows its own summary.
+pub(super) fn csv_header(keys: &[String]) -> String {
+    summary_columns(keys)
+        .iter()
+        .map(|c| csv_cell(c))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
 /// The CSV text: a header line, then one line per row.
 fn csv_text(sweep: &Sweep, rows: &[PointReport]) -> String {
     let seed_col = !sweep.keys.iter().any(|k| k == "seed");

@@ -162,3 +162,27 @@ fn a_kill_at_any_instant_ends_complete_and_bitwise_equal() {
     );
     assert!(count >= 4 * 20);
 }
+
+#[test]
+fn every_population_checkpoint_resumes_with_either_resampling_rule() {
+    let _s = SERIAL.hold();
+    let root = tempfile::tempdir().unwrap();
+    for rule in ["nearest", "systematic"] {
+        let scene = write_scene(
+            root.path(),
+            &format!("{rule}.toml"),
+            &POPULATION.replace("RULE", rule),
+        );
+        // Sweep 0 and every 3 sweeps to 57: 20 checkpoints, each taken just after a
+        // resampling moved replicas between slots (ess_fraction = 1).
+        for k in 1..=20 {
+            let what = format!("{rule}: killed after checkpoint {k}");
+            let out = root.path().join(format!("{rule}-{k}.h5"));
+            let at = format!("checkpoint:written#{k}");
+            let o = vesica_at(&["run", s(&scene), "-o", s(&out), "-q"], Some(&at));
+            assert!(killed(&o), "{what}: not killed: {}", text(&o));
+            let o = vesica_at(&["resume", s(&out), "-q"], None);
+            assert!(o.status.success(), "{what}: {}", text(&o));
+        }
+    }
+}

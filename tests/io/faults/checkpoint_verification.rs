@@ -25,6 +25,7 @@ fn expected<'a>(f: &'a Fixture, counts: &'a [usize], ladder: &'a [f64]) -> Expec
         stored_frames: f.stored.1,
         every: Some((20, 100)),
         ladder: Some(ladder),
+        hmc: None,
     }
 }
 

@@ -93,9 +93,19 @@ base = "base.toml"
     assert_eq!(rep.points[0].action, Action::Ran);
     assert_eq!(status_of(&p), "complete");
     assert_ne!(attr_f64(&p, "wall_seconds"), wall);
-    // A file that is not HDF5 at all: the same.
+    // A file that is not a vesica file (another program's, or a damaged one) is refused
+    // untouched without --force (issue 21, item 6), and replaced with it.
     std::fs::write(&p, b"garbage").unwrap();
-    let rep = run_sweep(&file, &whole, None, 1, false).unwrap();
+    let msg = match run_sweep(&file, &whole, None, 1, false) {
+        Err(vesica::error::RunError::Input(e)) => e.to_string(),
+        other => panic!("expected an input error, got {other:?}"),
+    };
+    assert!(
+        msg.contains("point_000.h5") && msg.contains("--force"),
+        "{msg}"
+    );
+    assert_eq!(std::fs::read(&p).unwrap(), b"garbage");
+    let rep = run_sweep(&file, &whole, None, 1, true).unwrap();
     assert_eq!(rep.points[0].action, Action::Ran);
     assert_eq!(status_of(&p), "complete");
 }

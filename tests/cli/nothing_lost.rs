@@ -1,0 +1,336 @@
+//! Issue 21's numbered items, each reproduced as the issue found it: the command now
+//! refuses in one line (exit 2) and touches nothing, or recovers.
+
+use std::os::unix::process::ExitStatusExt;
+use std::path::Path;
+use std::process::Output;
+use std::time::{Duration, Instant};
+
+use crate::common::{s, vesica, write_scene};
+
+const SMALL: &str = r#"
+seed = 2
+[mesh]
+p = 2
+q = 1
+[material]
+eps = 2.0
+fvk = 500.0
+[sampler]
+sweeps = 20
+[output]
+sample_every = 5
+frame_every = 10
+checkpoint_every = 5
+"#;
+
+fn run(args: &[&str]) -> Output {
+    vesica().args(args).output().expect("run vesica")
+}
+
+fn err(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit 2 and one line on stderr containing every phrase.
+fn refused(o: &Output, phrases: &[&str]) -> String {
+    let e = err(o);
+    assert_eq!(o.status.code(), Some(2), "exit 2 expected: {e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
+    for p in phrases {
+        assert!(e.contains(p), "says {p:?}: {e}");
+    }
+    e
+}
+
+/// `vesica ARGS`, killed if it has not ended after a minute (a hang is the bug).
+fn run_guarded(args: &[&str]) -> Output {
+    let mut child = vesica()
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("vesica {args:?} hung");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn item3_an_extension_beyond_the_largest_total_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = write_scene(
+        d.path(),
+        "c.toml",
+        &SMALL.replace(
+            "[sampler]\n",
+            "[sampler]\nschedule = { kind = \"constant\", t_start = 1e-4, t_end = 1e-4 }\n",
+        ),
+    );
+    let out = d.path().join("c.h5");
+    let o = run(&["run", s(&scene), "-o", s(&out), "-q"]);
+    assert!(o.status.success(), "{}", err(&o));
+    for m in ["9223372036854775800", "18446744073709551000"] {
+        let o = run(&["resume", s(&out), "--extend", m, "-q"]);
+        refused(&o, &["--extend", "out of range", "9223372036854775807"]);
+    }
+    assert_eq!(crate::common::status_of(&out), "complete");
+}
+
+#[test]
+fn item5_an_unreadable_output_says_to_run_the_scene_again() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = write_scene(d.path(), "a.toml", SMALL);
+    let out = d.path().join("a.h5");
+    assert!(run(&["run", s(&scene), "-o", s(&out), "-q"])
+        .status
+        .success());
+    // What a kill leaves of a file HDF5 was writing: its first 96 bytes.
+    let bytes = std::fs::read(&out).unwrap();
+    std::fs::write(&out, &bytes[..96]).unwrap();
+    for cmd in ["info", "resume"] {
+        let o = run(&[cmd, s(&out)]);
+        let e = refused(&o, &["cannot be read", "vesica run SCENE -o", "--force"]);
+        assert!(!e.contains("eof ="), "no raw HDF5 text: {e}");
+    }
+    let o = run(&["info", s(&d.path().join("nope.h5"))]);
+    refused(&o, &["nope.h5", "no such file"]);
+    // And the advice works.
+    let o = run(&["run", s(&scene), "-o", s(&out), "-q", "--force"]);
+    assert!(o.status.success(), "{}", err(&o));
+}
+
+#[test]
+fn item6_a_sweep_never_replaces_files_it_did_not_write() {
+    let d = tempfile::tempdir().unwrap();
+    write_scene(d.path(), "base.toml", SMALL);
+    let sweep = write_scene(
+        d.path(),
+        "s.toml",
+        "base = \"base.toml\"\n[grid]\n\"material.fvk\" = [300.0]\n",
+    );
+    let dir = d.path().join("other");
+    std::fs::create_dir(&dir).unwrap();
+    // Another program's summary.csv, and a point file that is no vesica file.
+    std::fs::write(dir.join("summary.csv"), "a,b\n1,2\n").unwrap();
+    let o = run(&["sweep", s(&sweep), "-o", s(&dir), "-q"]);
+    refused(&o, &["summary.csv", "not this sweep's summary", "--force"]);
+    assert_eq!(
+        std::fs::read(dir.join("summary.csv")).unwrap(),
+        b"a,b\n1,2\n"
+    );
+    std::fs::remove_file(dir.join("summary.csv")).unwrap();
+    std::fs::write(dir.join("point_000.h5"), b"someone's data").unwrap();
+    let o = run(&["sweep", s(&sweep), "-o", s(&dir), "-q"]);
+    refused(
+        &o,
+        &["point_000.h5", "not a readable vesica file", "--force"],
+    );
+    assert_eq!(
+        std::fs::read(dir.join("point_000.h5")).unwrap(),
+        b"someone's data"
+    );
+    assert!(!dir.join("summary.csv").exists());
+    // With --force both are replaced.
+    std::fs::write(dir.join("summary.csv"), "a,b\n").unwrap();
+    let o = run(&["sweep", s(&sweep), "-o", s(&dir), "-q", "--force"]);
+    assert!(o.status.success(), "{}", err(&o));
+    assert_eq!(
+        crate::common::status_of(&dir.join("point_000.h5")),
+        "complete"
+    );
+    // The sweep's own summary is its own: the same sweep again is fine.
+    let o = run(&["sweep", s(&sweep), "-o", s(&dir), "-q"]);
+    assert!(o.status.success(), "{}", err(&o));
+}
+
+#[test]
+fn item7_the_output_is_never_the_scene_or_a_base() {
+    let d = tempfile::tempdir().unwrap();
+    let base = write_scene(d.path(), "base.toml", SMALL);
+    let scene = write_scene(d.path(), "top.toml", "base = \"base.toml\"\nseed = 3\n");
+    for (out, what) in [(&scene, "the scene file"), (&base, "the base scene")] {
+        let before = std::fs::read(out).unwrap();
+        for force in [false, true] {
+            let mut args = vec!["run", s(&scene), "-o", s(out), "-q"];
+            if force {
+                args.push("--force");
+            }
+            refused(&run(&args), &[what, "name another output"]);
+            assert_eq!(std::fs::read(out).unwrap(), before, "{what} intact");
+        }
+    }
+    // Another name of the same file (`./`) too.
+    let dotted = d.path().join(".").join("top.toml");
+    refused(
+        &run(&["run", s(&scene), "-o", s(&dotted), "-q", "--force"]),
+        &["the scene file"],
+    );
+}
+
+#[test]
+fn item8_devices_and_fifos_are_refused_at_once() {
+    let d = tempfile::tempdir().unwrap();
+    let fifo = d.path().join("fifo.toml");
+    let c = std::ffi::CString::new(s(&fifo)).unwrap();
+    // SAFETY: a NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let out = d.path().join("o.h5");
+    for base in ["/dev/zero", "/dev/urandom", s(&fifo)] {
+        let scene = write_scene(d.path(), "b.toml", &format!("base = {base:?}\n"));
+        let o = run_guarded(&["run", s(&scene), "-o", s(&out), "-q"]);
+        refused(&o, &["base", "not a regular file"]);
+    }
+    for scene in ["/dev/zero", s(&fifo)] {
+        let o = run_guarded(&["run", scene, "-o", s(&out), "-q"]);
+        refused(&o, &[scene, "not a regular file"]);
+    }
+    assert!(!out.exists());
+}
+
+#[test]
+fn item9_a_derived_kappa_out_of_range_is_refused_before_any_file() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = write_scene(d.path(), "a.toml", SMALL);
+    let out = d.path().join("a.h5");
+    let o = run(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "--set",
+        "material.fvk=5e-324",
+    ]);
+    refused(
+        &o,
+        &["material.fvk", "5e-324", "out of range", "kappa~ = inf"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn item11_a_sweep_refused_for_memory_names_the_sweep_and_writes_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    write_scene(d.path(), "base.toml", SMALL);
+    let sweep = write_scene(
+        d.path(),
+        "s.toml",
+        "base = \"base.toml\"\n[grid]\n\"mesh.p\" = [2, 199]\n[set]\n\"mesh.q\" = 1\n\"sampler.kind\" = \"tempering\"\n\"sampler.replicas\" = 1024\n\"sampler.t_min\" = 1e-4\n\"sampler.t_max\" = 1e-2\n",
+    );
+    let dir = d.path().join("sw");
+    let o = run(&["sweep", s(&sweep), "-o", s(&dir), "-q"]);
+    refused(&o, &["s.toml", "sampler.replicas", "memory", "point 1"]);
+    assert!(!dir.exists(), "nothing created");
+}
+
+/// A checkpoint body edited and sealed with a valid checksum.
+fn seal(body: &str) -> Vec<u8> {
+    use sha2::Digest;
+    let hex: String = sha2::Sha256::digest(body.as_bytes())
+        .iter()
+        .map(|x| format!("{x:02x}"))
+        .collect();
+    format!(
+        "{{\"format\":\"vesica-checkpoint\",\"format_version\":2,\"bytes\":{},\"sha256\":\"{hex}\"}}\n{body}\n",
+        body.len()
+    )
+    .into_bytes()
+}
+
+#[test]
+fn item12_checkpoint_fields_are_range_checked_after_the_checksum() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = write_scene(
+        d.path(),
+        "h.toml",
+        &format!("{SMALL}[sampler.hmc]\nevery = 2\nsteps = 4\ndt = 0.02\nadapt = false\n"),
+    );
+    let out = d.path().join("h.h5");
+    let o = vesica()
+        .args(["run", s(&scene), "-o", s(&out), "-q"])
+        .env(vesica::io::fault::KILL_AT, "checkpoint:written#2")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", err(&o));
+    let cp = crate::common::checkpoint_of(&out);
+    let good = std::fs::read_to_string(&cp).unwrap();
+    let body = good.lines().nth(1).unwrap().to_string();
+    let v: serde_json::Value = serde_json::from_str(&body).unwrap();
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let edits: Vec<(&str, Edit, &str)> = vec![
+        (
+            "dt 0",
+            Box::new(|v| v["chains"][0]["hmc"]["dt"] = 0.0.into()),
+            "hmc.dt = 0",
+        ),
+        (
+            "dt -1",
+            Box::new(|v| v["chains"][0]["hmc"]["dt"] = (-1.0).into()),
+            "hmc.dt = -1",
+        ),
+        (
+            "steps 1e9",
+            Box::new(|v| v["chains"][0]["hmc"]["params"]["steps"] = 1_000_000_000u32.into()),
+            "hmc.params differ",
+        ),
+    ];
+    for (name, edit, says) in &edits {
+        let mut e = v.clone();
+        edit(&mut e);
+        std::fs::write(&cp, seal(&serde_json::to_string(&e).unwrap())).unwrap();
+        let o = run(&["resume", s(&out), "-q"]);
+        let msg = refused(&o, &["does not fit the run", says]);
+        assert!(msg.contains("checkpoint"), "{name}: {msg}");
+    }
+    // A word position of 2^127 (JSON numbers of that size, as text).
+    let wp = v["chains"][0]["rng"]["word_pos"].as_u64().unwrap();
+    let edited = body.replacen(
+        &format!("\"word_pos\":{wp}"),
+        "\"word_pos\":170141183460469231731687303715884105728",
+        1,
+    );
+    assert_ne!(edited, body);
+    std::fs::write(&cp, seal(&edited)).unwrap();
+    refused(
+        &run(&["resume", s(&out), "-q"]),
+        &["word position", "out of range"],
+    );
+    // The untouched checkpoint still resumes.
+    std::fs::write(&cp, good).unwrap();
+    let o = run(&["resume", s(&out), "-q"]);
+    assert!(o.status.success(), "{}", err(&o));
+}
+
+#[test]
+fn item15_a_chain_of_64_bases_is_read_and_65_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let chain = |dir: &Path, bases: usize| {
+        write_scene(dir, &format!("b{bases}.toml"), SMALL);
+        for k in (0..bases).rev() {
+            write_scene(
+                dir,
+                &format!("b{k}.toml"),
+                &format!("base = \"b{}.toml\"\n", k + 1),
+            );
+        }
+        dir.join("b0.toml")
+    };
+    let d64 = d.path().join("64");
+    std::fs::create_dir(&d64).unwrap();
+    let top = chain(&d64, 64);
+    let o = run(&["run", s(&top), "-o", s(&d64.join("o.h5")), "-q"]);
+    assert!(o.status.success(), "64 bases: {}", err(&o));
+    let d65 = d.path().join("65");
+    std::fs::create_dir(&d65).unwrap();
+    let top = chain(&d65, 65);
+    refused(
+        &run(&["run", s(&top), "-o", s(&d65.join("o.h5")), "-q"]),
+        &["more than 64 bases"],
+    );
+}
