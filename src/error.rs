@@ -29,7 +29,7 @@ pub enum RunError {
         checkpoint: PathBuf,
         done: u64,
     },
-    #[error("time limit of --max-hours {hours} reached after {done} sweeps; checkpoint {checkpoint:?}; continue with `vesica resume {output:?}`")]
+    #[error("time limit of --max-hours {} reached after {done} sweeps; checkpoint {checkpoint:?}; continue with `vesica resume {output:?}`", crate::scene::message::Num(*.hours))]
     TimeLimit {
         output: PathBuf,
         checkpoint: PathBuf,
@@ -38,7 +38,7 @@ pub enum RunError {
     },
     /// `vesica sweep --max-hours`: the running points checkpointed, no new one started
     /// (exit [`EXIT_TIME_LIMIT`]); the same command continues the sweep.
-    #[error("{}: stopped by --max-hours {hours}: {complete} of {points} points complete, {stopped} stopped with a checkpoint, {waiting} not started, {failed} failed; run the same `vesica sweep` again to continue", .dir.display())]
+    #[error("{}: stopped by --max-hours {}: {complete} of {points} points complete, {stopped} stopped with a checkpoint, {waiting} not started, {failed} failed; run the same `vesica sweep` again to continue", .dir.display(), crate::scene::message::Num(*.hours))]
     SweepTimeLimit {
         dir: PathBuf,
         hours: f64,

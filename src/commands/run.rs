@@ -142,10 +142,18 @@ pub fn catch_signals() {
             driver::log_line("vesica: second interrupt, exiting without a new checkpoint");
             std::process::exit(130);
         }
-        driver::log_line(
-            "vesica: interrupt: finishing the current block (or stopping the quench), \
-             then writing a checkpoint",
-        );
+        if driver::control::finishing() {
+            driver::log_line(
+                "vesica: interrupt while the final records are written: the run finishes \
+                 them (it is then complete, exit 0); a second interrupt exits at once, \
+                 leaving the checkpoint for `vesica resume`",
+            );
+        } else {
+            driver::log_line(
+                "vesica: interrupt: finishing the current block (or stopping the quench), \
+                 then writing a checkpoint",
+            );
+        }
     });
     catch_usr1();
 }

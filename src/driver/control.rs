@@ -13,6 +13,20 @@ static STOP: AtomicBool = AtomicBool::new(false);
 /// Set by SIGUSR1: write a checkpoint at the next block boundary and go on.
 static CHECKPOINT_NOW: AtomicBool = AtomicBool::new(false);
 
+/// Set while a run writes its final records (the finish stage): a first interrupt then
+/// lets the finish complete (a few seconds, and the run is whole) instead of stopping.
+static FINISHING: AtomicBool = AtomicBool::new(false);
+
+/// Marks the start of the finish stage (see [`finishing`]).
+pub fn set_finishing(on: bool) {
+    FINISHING.store(on, Ordering::SeqCst);
+}
+
+/// Whether the run is in its finish stage: what an interrupt's message says.
+pub fn finishing() -> bool {
+    FINISHING.load(Ordering::SeqCst)
+}
+
 /// Asks every run in the process to stop at its next block; true if it was asked before.
 pub fn request_stop() -> bool {
     STOP.swap(true, Ordering::SeqCst)

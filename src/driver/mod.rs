@@ -369,13 +369,14 @@ fn drive(
                 // Never let a NaN or an infinity propagate: stop, keep the last good checkpoint.
                 let (term, vertex) = ens.diagnose_non_finite(slot).unwrap_or(("total", 0));
                 progress.finish();
-                drop(writer);
-                return Err(RunError::Failed(format!(
+                let msg = format!(
                     "{}: non-finite energy at sweep {done} in slot {slot}: term `{term}`, vertex {vertex}; \
                      the last good checkpoint is {}",
                     opts.output.display(),
                     cp_path.display()
-                )));
+                );
+                writer.fail(&msg);
+                return Err(RunError::Failed(msg));
             }
             progress.update(done, &s, n, started);
             writer.sample(s);
@@ -513,24 +514,25 @@ fn drive(
         moves_per_second: ens.moves() as f64 / wall,
         kept_checkpoint: keep.then(|| cp_path.clone()),
     };
-    writer
-        .finish(Final {
-            step: done,
-            positions: f.positions,
-            types: f.types,
-            temperature: temperatures,
-            energies,
-            replica: ens.replica_in_slot().iter().map(|&x| x as i32).collect(),
-            exchange: if tempering { stats } else { None },
-            exchange_every: sp.exchange_every,
-            ladder: ens.ladder().to_vec(),
-            quench,
-            wall_seconds: wall,
-            threads: rayon::current_num_threads(),
-            best,
-            population: ens.population(),
-        })
-        .map_err(|e| fail(&e))?;
+    control::set_finishing(true);
+    let finished = writer.finish(Final {
+        step: done,
+        positions: f.positions,
+        types: f.types,
+        temperature: temperatures,
+        energies,
+        replica: ens.replica_in_slot().iter().map(|&x| x as i32).collect(),
+        exchange: if tempering { stats } else { None },
+        exchange_every: sp.exchange_every,
+        ladder: ens.ladder().to_vec(),
+        quench,
+        wall_seconds: wall,
+        threads: rayon::current_num_threads(),
+        best,
+        population: ens.population(),
+    });
+    control::set_finishing(false);
+    finished.map_err(|e| fail(&e))?;
     // The run is whole: its checkpoint has nothing left to continue, unless `--extend`
     // can continue it at constant temperature.
     if !keep && cp_path.exists() {

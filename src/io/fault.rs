@@ -181,33 +181,43 @@ pub fn unreserve(file: &File, len: u64) {
     let _ = file.set_len(m.len());
 }
 
-/// The environment variable of [`kill_point`]: `NAME` or `NAME#K`.
+/// The environment variable of [`kill_point`]: `NAME`, `NAME#K`, optionally `@TERM`,
+/// `@INT` or `@USR1` for that signal instead of SIGKILL.
 pub const KILL_AT: &str = "VESICA_KILL_AT";
 
 /// A deterministic fault-injection point for the kill-anywhere tests: when
 /// `VESICA_KILL_AT` is `name` (the first hit) or `name#K` (the K-th hit, from 1), the
 /// process sends itself SIGKILL here, as a user's `kill -9` at exactly this instant
 /// would. Where timing is too fine to hit an instant with a timer (between two writes of
-/// the finish), this hits it every time. Unset (always, outside tests) it costs one
+/// the finish), this hits it every time. With `@TERM` (`@INT`, `@USR1`) the process
+/// sends itself that signal instead and waits 200 ms for its handler to run, as a
+/// user's `kill -TERM` at that instant would. Unset (always, outside tests) it costs one
 /// load of a cell.
 pub fn kill_point(name: &str) {
     use std::sync::atomic::{AtomicU64, Ordering};
     use std::sync::OnceLock;
-    static SPEC: OnceLock<Option<(String, u64)>> = OnceLock::new();
+    static SPEC: OnceLock<Option<(String, u64, libc::c_int)>> = OnceLock::new();
     static HITS: AtomicU64 = AtomicU64::new(0);
     let spec = SPEC.get_or_init(|| {
         let v = std::env::var(KILL_AT).ok()?;
+        let (v, sig) = match v.split_once('@') {
+            Some((v, "TERM")) => (v.to_string(), libc::SIGTERM),
+            Some((v, "INT")) => (v.to_string(), libc::SIGINT),
+            Some((v, "USR1")) => (v.to_string(), libc::SIGUSR1),
+            _ => (v, libc::SIGKILL),
+        };
         Some(match v.split_once('#') {
-            Some((n, k)) => (n.to_string(), k.parse().unwrap_or(1)),
-            None => (v, 1),
+            Some((n, k)) => (n.to_string(), k.parse().unwrap_or(1), sig),
+            None => (v, 1, sig),
         })
     });
-    if let Some((want, k)) = spec {
+    if let Some((want, k, sig)) = spec {
         if want == name && HITS.fetch_add(1, Ordering::SeqCst) + 1 == *k {
-            // SAFETY: signalling this process; SIGKILL cannot be caught.
+            // SAFETY: signalling this process.
             unsafe {
-                libc::kill(libc::getpid(), libc::SIGKILL);
+                libc::kill(libc::getpid(), *sig);
             }
+            std::thread::sleep(std::time::Duration::from_millis(200));
         }
     }
 }

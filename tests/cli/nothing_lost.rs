@@ -334,3 +334,106 @@ fn item15_a_chain_of_64_bases_is_read_and_65_refused() {
         &["more than 64 bases"],
     );
 }
+
+#[test]
+fn item10_a_clean_failure_says_failed_and_why() {
+    let d = tempfile::tempdir().unwrap();
+    // A pressure whose -P V overflows: a non-finite energy at the first sample.
+    let scene = write_scene(d.path(), "p.toml", SMALL);
+    let out = d.path().join("p.h5");
+    let o = run(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "-q",
+        "--set",
+        "energy.pressure=1e308",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", err(&o));
+    crate::common::assert_failed(&out);
+    let o = run(&["info", s(&out)]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.lines().next().unwrap().contains("failed: "), "{text}");
+    assert!(text.contains("non-finite energy"), "{text}");
+    assert!(!text.contains("killed or crashed"), "{text}");
+    // Short numbers, even for a pressure of 1e308.
+    assert!(text.contains("pressure 1e308"), "{text}");
+}
+
+#[test]
+fn item15_small_promises() {
+    let d = tempfile::tempdir().unwrap();
+    // --max-hours 1e-300: a short number in the message.
+    let scene = write_scene(
+        d.path(),
+        "long.toml",
+        &SMALL.replace("sweeps = 20", "sweeps = 5000"),
+    );
+    let out = d.path().join("long.h5");
+    let o = run(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "-q",
+        "--max-hours",
+        "1e-300",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", err(&o));
+    assert!(err(&o).contains("--max-hours 1e-300 "), "{}", err(&o));
+    assert!(err(&o).len() < 300, "{}", err(&o));
+    // export -o /dev/null: refused, and no /dev/null.ply.
+    let small = write_scene(d.path(), "s.toml", SMALL);
+    let done = d.path().join("s.h5");
+    assert!(run(&["run", s(&small), "-o", s(&done), "-q"])
+        .status
+        .success());
+    let had_ply = Path::new("/dev/null.ply").exists();
+    let o = run(&["export", s(&done), "--format", "ply", "-o", "/dev/null"]);
+    refused(&o, &["/dev/null", "device or FIFO"]);
+    assert_eq!(Path::new("/dev/null.ply").exists(), had_ply);
+    // Parameter ladders: the mistake named, not a consequence of it.
+    let ladder = |extra: &str, values: &str| {
+        format!(
+            "[mesh]\np = 2\nq = 1\n[material]\nline_tension = 0.01\n[[material.types]]\nname = \"a\"\n\
+             eps = 2.0\nkappa = 0.2\nfraction = 0.5\n[[material.types]]\nname = \"b\"\neps = 2.0\n\
+             kappa = 0.2\nfraction = 0.5\n[sampler]\nkind = \"tempering\"\nt_min = 1e-3\n\
+             t_max = 1e-3\n{extra}[sampler.parameter_ladder]\nkey = \"material.line_tension\"\n\
+             values = {values}\n"
+        )
+    };
+    let l = write_scene(d.path(), "l.toml", &ladder("", "[]"));
+    refused(
+        &run(&["run", s(&l), "-q"]),
+        &["sampler.parameter_ladder.values", "has 0 value(s)"],
+    );
+    let l = write_scene(
+        d.path(),
+        "l.toml",
+        &ladder("ladder = \"adaptive\"\n", "[0.0, 0.1]"),
+    );
+    refused(
+        &run(&["run", s(&l), "-q"]),
+        &["sampler.ladder", "not with a parameter ladder"],
+    );
+    // SIGTERM while the final records are written: said so, and the run completes.
+    let out = d.path().join("t.h5");
+    let o = vesica()
+        .args(["run", s(&small), "-o", s(&out), "-q"])
+        .env(vesica::io::fault::KILL_AT, "finish:copied@TERM")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", err(&o));
+    assert!(
+        err(&o).contains("while the final records are written"),
+        "{}",
+        err(&o)
+    );
+    assert!(
+        !err(&o).contains("then writing a checkpoint"),
+        "{}",
+        err(&o)
+    );
+    assert_eq!(crate::common::status_of(&out), "complete");
+}

@@ -121,6 +121,15 @@ pub fn status_of(file: &Path) -> String {
     vesica::io::h5::read_attr_str(&f, "status").unwrap()
 }
 
+/// Status "failed" with a one-line `failure` naming the file: a run stopped cleanly on
+/// an error (exit 1), resumable from its last checkpoint.
+pub fn assert_failed(file: &Path) {
+    assert_eq!(status_of(file), "failed");
+    let f = hdf5::File::open(file).unwrap();
+    let why = vesica::io::h5::read_attr_str(&f, "failure").unwrap();
+    assert!(!why.is_empty() && !why.contains('\n'), "{why}");
+}
+
 /// A small annealing scene that runs in well under a second.
 pub const SMALL: &str = r#"
 seed = 7

@@ -53,6 +53,9 @@ pub struct Info {
     pub provenance: Option<Provenance>,
     /// What to do with the file next, one sentence.
     pub next: String,
+    /// Why a run with status "failed" stopped (its `failure` attribute).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -364,6 +367,7 @@ fn while_written(path: &Path, writer: Option<Writer>) -> Info {
         wall_seconds: None,
         provenance: None,
         next,
+        failure: None,
     }
 }
 
@@ -429,6 +433,7 @@ pub fn gather(path: &Path) -> Result<Info, InputError> {
         scene: Some(scene),
         status: f.status.clone(),
         next,
+        failure: read_attr_str(&f.file, "failure").ok(),
     })
 }
 

@@ -27,6 +27,10 @@ impl std::fmt::Display for Info {
             (None, "running") => {
                 "running, but no process writes it (killed or crashed)".to_string()
             }
+            (None, "failed") => format!(
+                "failed: {}",
+                self.failure.as_deref().unwrap_or("(no reason recorded)")
+            ),
             (None, other) => other.to_string(),
         };
         writeln!(s, "{}: {status}", self.file.display())?;
@@ -51,10 +55,18 @@ impl std::fmt::Display for Info {
                 write!(line, " (theta_c = {t} deg)")?;
             }
             if sc.terms.iter().any(|t| t == "line_tension") {
-                write!(line, "; line tension {}", sc.line_tension)?;
+                write!(
+                    line,
+                    "; line tension {}",
+                    crate::scene::message::Num(sc.line_tension)
+                )?;
             }
             if sc.terms.iter().any(|t| t == "pressure") {
-                write!(line, "; pressure {}", sc.pressure)?;
+                write!(
+                    line,
+                    "; pressure {}",
+                    crate::scene::message::Num(sc.pressure)
+                )?;
             }
             if let Some(seed) = sc.seed {
                 write!(line, "; seed {seed}")?;

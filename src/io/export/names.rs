@@ -16,6 +16,14 @@ pub(super) fn check_name(out: &Path) -> Result<(), InputError> {
     if out.file_name().is_none() || out.as_os_str().to_string_lossy().ends_with('/') {
         return Err(bad(out, "not a file name"));
     }
+    // A device or FIFO (`-o /dev/null`) is no name to add an extension to: refused,
+    // rather than a regular file /dev/null.ply created beside it.
+    if fs::metadata(out).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+        return Err(bad(
+            out,
+            "is a device or FIFO; export writes regular files (name one)",
+        ));
+    }
     Ok(())
 }
 

@@ -270,12 +270,26 @@ impl FileState {
             .failure
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .get_or_insert(line);
+            .get_or_insert(line.clone());
         if clean && self.flush().is_ok() {
+            // Best effort (the disk may be full): say why the run stopped, so that
+            // `vesica info` does not take a clean stop for a crash.
+            let _ = self.mark_failed(&line);
             let _ = self.close_file();
         } else {
             self.freeze();
         }
+    }
+
+    /// Status "failed" and the one-line reason (`failure`): a run that stopped cleanly
+    /// on an error (exit 1); its last checkpoint resumes it once the cause is fixed.
+    pub(super) fn mark_failed(&mut self, why: &str) -> Result<(), Fail> {
+        self.ensure(RECORD_SLACK, "marking the output failed")?;
+        self.leave_swmr()?;
+        crate::io::provenance::end(self.file()?, "failed").map_err(self.h5("the provenance"))?;
+        attr_str(self.file()?, "failure", why).map_err(self.h5("the failure"))?;
+        attr_str(self.file()?, "status", "failed").map_err(self.h5("the status"))?;
+        self.flush()
     }
 
     /// Points HDF5's file descriptor away from the file, then closes: what HDF5 still
@@ -433,6 +447,7 @@ impl FileState {
                 attr_str(self.file()?, "status", "interrupted").map_err(self.h5("the status"))?;
                 self.flush()?;
             }
+            Record::Failed(why) => self.mark_failed(&why)?,
             Record::Sync(_) => unreachable!("answered by the writer loop"),
         }
         Ok(())

@@ -61,6 +61,8 @@ enum Record {
     Checkpoint(Box<Checkpoint>, PathBuf),
     /// Mark the file interrupted (a checkpoint was written before).
     Interrupted,
+    /// Mark the file failed, with the reason (the run stops with exit 1).
+    Failed(String),
     /// Flush, then answer: everything sent before is on disk, or has failed.
     Sync(Sender<()>),
 }
@@ -283,6 +285,13 @@ impl Writer {
 
     pub fn checkpoint(&self, cp: Checkpoint, path: PathBuf) {
         self.send(Record::Checkpoint(Box::new(cp), path));
+    }
+
+    /// Marks the file failed (status "failed", attribute `failure` = `why`) and closes
+    /// it: a run that stops on an error of its own (a non-finite energy).
+    pub fn fail(mut self, why: &str) {
+        self.send(Record::Failed(why.to_string()));
+        let _ = self.close();
     }
 
     /// Marks the file interrupted and closes it.

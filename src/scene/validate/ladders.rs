@@ -30,6 +30,14 @@ fn named(c: &Check, s: &SamplerSpec) -> Checked {
         );
     }
     if s.ladder == Ladder::Adaptive {
+        // The combination first: no burn-in makes it valid.
+        if s.parameter_ladder.is_some() {
+            return Err(c.fail(
+                "sampler.ladder",
+                "\"adaptive\" moves the temperatures to even out exchanges: not with a \
+                 parameter ladder (use \"geometric\" or a list)",
+            ));
+        }
         let rounds = s.exchange_every.saturating_mul(100);
         if s.burnin < rounds {
             return c.out_of_range(
@@ -39,13 +47,6 @@ fn named(c: &Check, s: &SamplerSpec) -> Checked {
                     "an adaptive ladder needs a burn-in of at least 100 exchange rounds ({rounds} sweeps)"
                 ),
             );
-        }
-        if s.parameter_ladder.is_some() {
-            return Err(c.fail(
-                "sampler.ladder",
-                "\"adaptive\" moves the temperatures to even out exchanges: not with a \
-                 parameter ladder (use \"geometric\" or a list)",
-            ));
         }
     }
     for (i, t) in s.base_ladder().into_iter().enumerate() {

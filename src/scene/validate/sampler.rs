@@ -18,6 +18,17 @@ pub(super) fn check(c: &Check, scene: &Scene) -> Checked {
             "must be <= 1 (the rest length)",
         );
     }
+    // A parameter ladder sets the replicas from its values: an empty one is its own
+    // mistake, not a replica count of 0.
+    if let Some(pl) = s.parameter_ladder.as_ref().filter(|p| p.values.len() < 2) {
+        return Err(c.fail(
+            "sampler.parameter_ladder.values",
+            format!(
+                "has {} value(s): a ladder needs at least 2",
+                pl.values.len()
+            ),
+        ));
+    }
     if !(1..=MAX_REPLICAS).contains(&s.replicas) {
         return c.out_of_range(
             "sampler.replicas",

@@ -176,7 +176,8 @@ fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
     assert_eq!(e2, e);
     assert_no_reserve_left(&out);
     // The file opens (even before space is freed), as its last flushed state.
-    assert_eq!(status_of(&out), "running");
+    // A clean stop on an error says so (issue 21, item 10): "failed", and why.
+    crate::common::assert_failed(&out);
     let f = hdf5::File::open(&out).unwrap();
     let stored = vesica::io::h5::stored_rows(&f).unwrap();
     assert!(!f.link_exists("final"));
@@ -244,7 +245,8 @@ fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
     assert!(!checkpoint::tmp_path(&cp).exists(), "no temporary left");
     assert_eq!(checkpoint::read(&cp).unwrap().done, 5);
     drop(w);
-    assert_eq!(status_of(&out), "running");
+    // A clean stop on an error says so (issue 21, item 10): "failed", and why.
+    crate::common::assert_failed(&out);
     let f = hdf5::File::open(&out).unwrap();
     // Everything sent before the failed checkpoint was flushed.
     assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);

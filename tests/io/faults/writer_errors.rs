@@ -34,7 +34,8 @@ fn a_directory_in_the_way_of_the_checkpoint_is_reported_at_the_first_write() {
     assert_no_reserve_left(&out);
     assert_eq!(std::fs::read_to_string(cp.join("keep")).unwrap(), "mine");
     assert!(!checkpoint::tmp_path(&cp).exists());
-    assert_eq!(status_of(&out), "running");
+    // A clean stop on an error says so (issue 21, item 10): "failed", and why.
+    crate::common::assert_failed(&out);
     let f = hdf5::File::open(&out).unwrap();
     assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), (1, 1));
     drop(f);
@@ -133,5 +134,6 @@ fn an_immutable_checkpoint_is_reported_at_once() {
     );
     assert_eq!(std::fs::read_to_string(&cp).unwrap(), "old");
     assert!(!checkpoint::tmp_path(&cp).exists());
-    assert_eq!(status_of(&out), "running");
+    // A clean stop on an error says so (issue 21, item 10): "failed", and why.
+    crate::common::assert_failed(&out);
 }
