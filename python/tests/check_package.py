@@ -146,7 +146,7 @@ def check_run(path, tempering):
             check(rep["asphericity"] == g.attrs["asphericity"], "analysis asphericity")
             same(rep["defect_indices"], g["defect_indices"][()], "analysis defect_indices")
             same(rep["dihedral_counts"], g["dihedral_counts"][()], "analysis dihedral_counts")
-        check(run.analysis(r + 5) is None, "analysis of an unanalysed slot is None")
+        raises(IndexError, lambda: run.analysis(r + 5), "analysis of a slot the run lacks", "out of range")
         if "best" not in f:
             check(run.best() is None, "best absent -> None")
         if "population" not in f:
@@ -190,6 +190,36 @@ def check_errors(work):
     with h5py.File(foreign, "w") as f:
         f.attrs["format"] = "other"
     raises(vesica.VesicaError, lambda: vesica.open(foreign), "foreign file", "not a vesica file")
+    # Each error is also the matching builtin (issue 22, item 6).
+    raises(FileNotFoundError, lambda: vesica.open(os.path.join(work, "nope.h5")), "FileNotFoundError")
+    raises(IsADirectoryError, lambda: vesica.open(work), "a directory", "is a directory")
+    raises(ValueError, lambda: vesica.open(txt), "ValueError for a text file")
+    # A truncated vesica file: damaged, not "locked by a writer" (issue 21, item 14).
+    with h5py.File(os.path.join(work, "whole.h5"), "w") as f:
+        f.attrs["format"] = "vesica"
+        f.create_dataset("x", data=np.arange(100000.0))
+    with open(os.path.join(work, "whole.h5"), "rb") as fh:
+        head = fh.read(4096)
+    cut = os.path.join(work, "cut.h5")
+    with open(cut, "wb") as fh:
+        fh.write(head[:96])
+    raises(vesica.VesicaError, lambda: vesica.open(cut), "truncated file", "cannot be read")
+    try:
+        vesica.open(cut)
+    except vesica.VesicaError as e:
+        check("locked" not in str(e), f"truncated file called locked: {e}")
+
+
+def check_api(path, work):
+    """Small promises of issue 22, item 6, on a one-slot run."""
+    run = vesica.open(path)
+    check(run.final(-1).positions.shape == run.final(0).positions.shape, "final(-1)")
+    same(run.final(-1).positions, run.final(0).positions, "final(-1) is the last slot")
+    raises(vesica.VesicaError, lambda: run.final("0"), "final('0')", "whole number")
+    raises(ValueError, lambda: run.final("0"), "final('0') a ValueError")
+    raises(IndexError, lambda: run.final(4), "final(4) an IndexError", "out of range")
+    raises(IndexError, lambda: run.analysis(4), "analysis(4) on a one-slot run", "out of range")
+    raises(IndexError, lambda: run.config(0, frame=10**6), "config(frame=1e6) an IndexError")
 
 
 def check_pictures(run, work, tempering):
@@ -213,7 +243,11 @@ def check_pictures(run, work, tempering):
         raises(vesica.VesicaError, lambda: run.plot_tempering(), "plot_tempering on an anneal run",
                "not a tempering run")
     raises(vesica.VesicaError, lambda: run.snapshot(0, out=os.path.join(work, "x.jpg")), "bad picture name",
-           ".png or .pdf")
+           ".png, .pdf or .svg")
+    raises(ValueError, lambda: run.snapshot(0, out=os.path.join(work, "x.jpg")), "a ValueError too")
+    svg = os.path.join(work, f"x{tempering}.svg")
+    run.snapshot(0, out=svg)
+    check(os.path.getsize(svg) > 0, "snapshot(out=x.svg)")
     if not vesica.view.available():
         raises(vesica.NoViewer, lambda: run.view(0), "view without a viewer", "pip install pyvista")
         check(isinstance(vesica.NoViewer("x"), ImportError), "NoViewer is an ImportError")
@@ -243,6 +277,9 @@ def main():
     check_pictures(run, work, tempering=False)
     check_groups(anneal_h5, work)
     check_errors(work)
+    check_api(anneal_h5, work)
+    check(vesica.__version__ == os.environ.get("VESICA_CARGO_VERSION", vesica.__version__),
+          f"package {vesica.__version__} against binary {os.environ.get('VESICA_CARGO_VERSION')}")
     print(f"{PASSED} passed, 0 failed")
 
 

@@ -17,6 +17,6 @@ from ._h5 import Config, VesicaError, run_main
 from .run import Final, Frames, Mesh, Run, open
 from .view import NoViewer
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # the binary's (Cargo.toml); tests/cli/python.rs checks
 __all__ = ["open", "Run", "Frames", "Final", "Mesh", "Config", "VesicaError", "NoViewer",
            "run_main", "__version__"]

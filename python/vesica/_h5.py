@@ -13,7 +13,26 @@ import numpy as np
 
 
 class VesicaError(Exception):
-    """A problem with the input that the user can fix."""
+    """A problem with the input that the user can fix. Each one raised is also the
+    matching builtin (FileNotFoundError, IsADirectoryError, IndexError, ValueError),
+    so `except FileNotFoundError` works as a Python user expects."""
+
+
+class VesicaFileNotFoundError(VesicaError, FileNotFoundError):
+    """No such file."""
+
+
+class VesicaIsADirectoryError(VesicaError, IsADirectoryError):
+    """A directory where a vesica file was expected."""
+
+
+class VesicaIndexError(VesicaError, IndexError):
+    """A slot or frame out of range."""
+
+
+class VesicaValueError(VesicaError, ValueError):
+    """A file or argument that is not what it must be (not HDF5, not vesica, damaged,
+    locked, a bad picture name)."""
 
 
 def run_main(main):
@@ -33,21 +52,43 @@ def open_file(path, swmr=False):
     (scene key output.swmr = true) while it runs.
     """
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise VesicaIsADirectoryError(f"{path}: is a directory, not a vesica file")
+    if not os.path.exists(path):
+        raise VesicaFileNotFoundError(f"{path}: no such file")
     if not os.path.isfile(path):
-        raise VesicaError(f"{path}: no such file")
+        raise VesicaValueError(f"{path}: not a regular file")
     try:
         f = h5py.File(path, "r", swmr=swmr)
     except OSError as e:
-        msg = str(e)
-        if "lock" in msg.lower():
-            raise VesicaError(f"{path}: locked by a writer (a running vesica?); a live run is "
-                              "readable only when written with output.swmr = true, opened "
-                              "with swmr=True") from None
-        raise VesicaError(f"{path}: not an HDF5 file ({msg})") from None
+        msg = " ".join(str(e).split())
+        low = msg.lower()
+        # HDF5's own words; "lock" alone also matches "sblock" (a damaged superblock).
+        if "unable to lock file" in low:
+            raise VesicaValueError(
+                f"{path}: locked by a writer (a running vesica?); a live run is readable "
+                "only when written with output.swmr = true, opened with swmr=True") from None
+        if "h5clear" in low or "consistency flags" in low:
+            raise VesicaValueError(
+                f"{path}: marked open for writing in SWMR mode: a live run opens with "
+                "vesica.open(path, swmr=True); a run killed hard needs `h5clear -s` "
+                "(hdf5-tools) first") from None
+        if "signature" in low and os.path.getsize(path) > 0 and not _looks_hdf5(path):
+            raise VesicaValueError(f"{path}: not an HDF5 file ({msg})") from None
+        raise VesicaValueError(
+            f"{path}: an HDF5 file that cannot be read (truncated or damaged: {msg[:160]}); "
+            "if it is a run killed while it was written, run its scene again with "
+            f"`vesica run SCENE -o {path} --force`") from None
     if attr_str(f, "format") != "vesica":
         f.close()
-        raise VesicaError(f"{path}: not a vesica file (root attribute format != \"vesica\")")
+        raise VesicaValueError(f"{path}: not a vesica file (root attribute format != \"vesica\")")
     return f
+
+
+def _looks_hdf5(path):
+    """Whether the file starts with HDF5's signature (at offset 0: vesica's files)."""
+    with open(path, "rb") as fh:
+        return fh.read(8) == b"\x89HDF\r\n\x1a\n"
 
 
 # Kept under its old name for scripts written against scripts/vesica_h5.py.
@@ -138,10 +179,12 @@ def frame_count(f):
 
 
 def check_index(what, i, n, allow_negative):
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+        raise VesicaValueError(f"{what} must be a whole number, not {i!r}")
     lo = -n if allow_negative else 0
     if not lo <= i < n:
         rng = f"{lo}..{n - 1}" if n else "none stored"
-        raise VesicaError(f"{what} {i} out of range ({rng})")
+        raise VesicaIndexError(f"{what} {i} out of range ({rng})")
     return i % n
 
 

@@ -10,13 +10,13 @@ from matplotlib import colormaps
 from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 
-from ._h5 import VesicaError
+from ._h5 import VesicaError, VesicaValueError
 
 
 def _save(fig, out, dpi):
     if out is not None:
-        if os.path.splitext(os.fspath(out))[1].lower() not in (".png", ".pdf"):
-            raise VesicaError(f"{out}: the picture must be named .png or .pdf")
+        if os.path.splitext(os.fspath(out))[1].lower() not in (".png", ".pdf", ".svg"):
+            raise VesicaValueError(f"{out}: the picture must be named .png, .pdf or .svg")
         fig.savefig(out, dpi=dpi, bbox_inches="tight" if dpi >= 200 else None)
     return fig
 

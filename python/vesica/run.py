@@ -176,7 +176,8 @@ class Run:
             if "final/positions" not in f:
                 raise VesicaError(f"{self.path}: no final state yet (status "
                                   f"\"{_h5.attr_str(f, 'status', '?')}\"): use frames()")
-            slot = _h5.check_index("slot", slot, _h5.n_slots(f), allow_negative=False)
+            # Negative from the end, like frame=-1.
+            slot = _h5.check_index("slot", slot, _h5.n_slots(f), allow_negative=True)
             energy = {k: float(v[slot]) for k, v in f["final/energy"].items()}
             step = f["final"].attrs.get("step")
             return Final(f["final/positions"][slot], f["final/types"][slot],
@@ -242,8 +243,11 @@ class Run:
 
     def analysis(self, slot=0):
         """The report `vesica analyze` stored for `slot` (/analysis/slot<K>) as a dict of
-        its attributes and datasets, or None when the slot was not analysed."""
-        return self._group(f"analysis/slot{int(slot)}")
+        its attributes and datasets, or None when the slot was not analysed. A slot the
+        run does not have is an error (IndexError), not None."""
+        with self._file() as f:
+            slot = _h5.check_index("slot", slot, _h5.n_slots(f), allow_negative=False)
+        return self._group(f"analysis/slot{slot}")
 
     def best(self):
         """/best (the lowest-energy configuration seen) as a flat dict, or None if absent."""

@@ -132,7 +132,52 @@ pub fn schema_error(path: &Path, e: serde_path_to_error::Error<toml::de::Error>)
             return InputError::at(path, t, format!("the required [{t}] table is missing"));
         }
     }
-    InputError::at(path, &clip(&key), clip_quoted(&msg))
+    InputError::at(path, &clip(&key), clip_quoted(&plain_types(&msg)))
+}
+
+/// serde's Rust type names as a user reads them: `expected u64` -> `expected a whole
+/// number >= 0`, `expected f64` -> `expected a number`.
+pub fn plain_types(msg: &str) -> String {
+    let mut m = msg.to_string();
+    for (rust, plain) in [
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected u32", "expected a whole number >= 0"),
+        ("expected u16", "expected a whole number >= 0"),
+        ("expected u8", "expected a whole number >= 0"),
+        ("expected usize", "expected a whole number >= 0"),
+        ("expected i64", "expected a whole number"),
+        ("expected i32", "expected a whole number"),
+        ("expected f64", "expected a number"),
+        ("expected f32", "expected a number"),
+    ] {
+        if let Some(rest) = m.strip_suffix(rust) {
+            m = format!("{rest}{plain}");
+        }
+    }
+    m
+}
+
+/// An integral float (`1e3`, `20.0`) where the schema wants a whole number: made an
+/// integer before the tables are read, so `sweeps = 1e3` means 1000. Floats stay floats
+/// for float keys (an integer reads as a float there), so converting every integral one
+/// of magnitude below 2^53 (exact) changes no value.
+pub fn integral_floats_to_integers(v: &mut toml::Value) {
+    match v {
+        // -0.0 stays a float (its sign is kept for float keys).
+        toml::Value::Float(x)
+            if x.is_finite()
+                && x.fract() == 0.0
+                && x.abs() < 9.007e15
+                && (*x != 0.0 || x.is_sign_positive()) =>
+        {
+            *v = toml::Value::Integer(*x as i64);
+        }
+        toml::Value::Array(a) => a.iter_mut().for_each(integral_floats_to_integers),
+        toml::Value::Table(t) => t
+            .iter_mut()
+            .for_each(|(_, x)| integral_floats_to_integers(x)),
+        _ => {}
+    }
 }
 
 #[cfg(test)]

@@ -36,6 +36,7 @@ pub struct LoadedScene {
 
 /// Reads a scene, applies `key.path=value` overrides, checks every value.
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, InputError> {
+    crate::io::fault::kill_point("scene:reading");
     let text = crate::io::input::read_text(path)
         .map_err(|e| InputError(format!("{}: cannot read scene: {e}", path.display())))?;
     parse(path, &text, overrides)
@@ -89,9 +90,27 @@ fn parse_table(
     }
     let mut value = toml::Value::Table(table);
     compose::unsign_zeros(&mut value);
-    let scene: Scene =
-        serde_path_to_error::deserialize(value).map_err(|e| message::schema_error(path, e))?;
-    scene.validate(path)?;
+    message::integral_floats_to_integers(&mut value);
+    // A mistake in a --set value is on the command line: say so, not the file.
+    let from_set = |e: InputError| -> InputError {
+        let shown = format!("{}: ", path.display());
+        for o in overrides.iter().rev() {
+            let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
+            if e.0.contains(&format!("`{key}`")) {
+                if let Some(rest) = e.0.strip_prefix(&shown) {
+                    return InputError(format!(
+                        "--set {} (command line, over {}): {rest}",
+                        message::clip(o),
+                        path.display()
+                    ));
+                }
+            }
+        }
+        e
+    };
+    let scene: Scene = serde_path_to_error::deserialize(value)
+        .map_err(|e| from_set(message::schema_error(path, e)))?;
+    scene.validate(path).map_err(from_set)?;
     Ok(LoadedScene {
         path: path.to_path_buf(),
         scene,

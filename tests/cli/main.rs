@@ -15,6 +15,7 @@ mod bad_input;
 mod cli;
 mod cli_surface;
 mod ground_states;
+mod messages;
 mod nothing_lost;
 mod python;
 mod scripts;

@@ -33,6 +33,7 @@ fn python(args: &[&str]) -> Output {
         .current_dir(ROOT)
         .env("PYTHONPATH", Path::new(ROOT).join("python"))
         .env("VESICA", env!("CARGO_BIN_EXE_vesica"))
+        .env("VESICA_CARGO_VERSION", env!("CARGO_PKG_VERSION"))
         .env("MPLBACKEND", "Agg")
         .output()
         .expect("python3");

@@ -200,7 +200,7 @@ fn max_hours_stops_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
     let (code, err) = code_of(&["run", s(&scene), "-o", s(&out), "-q", "--max-hours", h]);
     assert_eq!(code, Some(3), "{err}");
     assert!(
-        err.contains("time limit of --max-hours 0.000000001 reached after 25 sweeps"),
+        err.contains("time limit of --max-hours 1e-9 reached after 25 sweeps"),
         "{err}"
     );
     assert_eq!(status_of(&out), "interrupted");
@@ -397,7 +397,7 @@ fn extend_is_refused_where_it_makes_no_sense() {
     refused(&out, &["--extend", "100"], "no checkpoint to continue from");
     // Beyond the sweep limit of a scene.
     run_ok(&["run", s(&scene), "-o", s(&out), "-q", "--force"]);
-    refused(&out, &["--extend", "18446744073709551615"], "overflows");
+    refused(&out, &["--extend", "18446744073709551615"], "out of range");
 }
 
 /// A constant run of n sweeps that is not a multiple of sample_every took a sample at

@@ -218,56 +218,23 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
 
 /// SIGUSR1 while a run is still reading its scene (before its handler is installed) is
 /// ignored, not fatal (its default action would end the process), and the file is the
-/// same as without it. The scene is a FIFO, so the run is known to be blocked in that
-/// read when the signal is sent.
+/// same as without it. The fault hook sends the signal at the start of the scene's
+/// reading (a FIFO scene, the old way to hold the run there, is refused now: issue 21,
+/// item 8).
 #[test]
 fn sigusr1_while_the_scene_is_read_is_not_fatal() {
-    use std::io::Write;
-    use std::os::unix::ffi::OsStrExt;
-    use std::os::unix::fs::OpenOptionsExt;
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let text = LONG.replace("sweeps = 3000", "sweeps = 300");
     let scene = write_scene(dir.path(), "u.toml", &text);
     let whole = dir.path().join("whole.h5");
     run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
-    let fifo = dir.path().join("fifo.toml");
-    let c_path = std::ffi::CString::new(fifo.as_os_str().as_bytes()).unwrap();
-    // SAFETY: mkfifo(3) on a NUL-terminated path.
-    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0);
     let out = dir.path().join("usr1.h5");
-    let mut child = vesica()
-        .args(["run", s(&fifo), "-o", s(&out), "-q"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
+    let o = vesica()
+        .args(["run", s(&scene), "-o", s(&out), "-q"])
+        .env(vesica::io::fault::KILL_AT, "scene:reading@USR1")
+        .output()
         .unwrap();
-    // A non-blocking open for writing succeeds once the run has opened the FIFO to read.
-    let start = Instant::now();
-    let mut writer = loop {
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .custom_flags(libc::O_NONBLOCK)
-            .open(&fifo)
-        {
-            Ok(f) => break f,
-            Err(_) => {
-                assert!(child.try_wait().unwrap().is_none(), "the run ended early");
-                assert!(
-                    start.elapsed() < Duration::from_secs(60),
-                    "the run never read its scene"
-                );
-                std::thread::sleep(Duration::from_millis(1));
-            }
-        }
-    };
-    // Not reaped before the wait below, so the pid stays the child's.
-    // SAFETY: kill(2) on our own child.
-    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGUSR1) };
-    std::thread::sleep(Duration::from_millis(100));
-    writer.write_all(text.as_bytes()).unwrap();
-    drop(writer);
-    let o = child.wait_with_output().unwrap();
     assert_eq!(
         o.status.code(),
         Some(0),

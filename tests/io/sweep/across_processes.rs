@@ -205,10 +205,7 @@ fn max_hours_stops_a_sweep_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
         assert!(jobs < 60, "the chain does not end: {err}");
         match code {
             Some(3) => {
-                assert!(
-                    err.contains(": stopped by --max-hours 0.000000001: "),
-                    "{err}"
-                );
+                assert!(err.contains(": stopped by --max-hours 1e-9: "), "{err}");
                 assert!(
                     err.contains("run the same `vesica sweep` again to continue"),
                     "{err}"
