@@ -138,6 +138,15 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
     let _lock = crate::io::lock::OutputLock::acquire(output)?;
     // A finish killed half-way left its copy: the output itself is still the running file.
     crate::io::finish::remove_stale(output);
+    // A SWMR run killed hard keeps HDF5's "open for writing" mark: cleared here, as
+    // `h5clear -s` would (the lock says no writer is alive).
+    crate::io::swmr::clear_mark(output).map_err(|e| {
+        RunError::Failed(format!(
+            "{}: clearing the SWMR mark of a killed run: {}",
+            output.display(),
+            crate::io::fault::describe_io(&e)
+        ))
+    })?;
     // Read what the file says, and close it before the writer reopens it for appending.
     let (status, scene_text, loaded, stored_rows) = {
         let f = crate::io::reader::VesicaFile::open(output)?;

@@ -13,5 +13,6 @@ pub mod input;
 pub mod lock;
 pub mod provenance;
 pub mod reader;
+pub mod swmr;
 pub mod writer;
 pub mod xdmf;

@@ -57,8 +57,9 @@ pub fn unreadable(path: &Path, e: &hdf5::Error) -> InputError {
         Ok(_) if text.contains("h5clear") => {
             return bad(
                 path,
-                "was killed while in SWMR mode: clear its flag with `h5clear -s` (from \
-                 hdf5-tools) first, then `vesica resume` it",
+                "was killed while in SWMR mode: `vesica resume` clears HDF5's \
+                 open-for-writing mark and continues it (other readers: `h5clear -s` \
+                 from hdf5-tools)",
             )
         }
         Ok(_) if text.contains("signature") => {

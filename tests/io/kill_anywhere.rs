@@ -186,3 +186,29 @@ fn every_population_checkpoint_resumes_with_either_resampling_rule() {
         }
     }
 }
+
+#[test]
+fn a_swmr_run_killed_hard_is_resumed_without_hdf5_tools() {
+    let _s = SERIAL.hold();
+    let root = tempfile::tempdir().unwrap();
+    let scene_text = format!("{TEMPERING}swmr = true\n");
+    let scene = write_scene(root.path(), "swmr.toml", &scene_text);
+    let ref_dir = root.path().join("ref");
+    std::fs::create_dir(&ref_dir).unwrap();
+    reference(&ref_dir, &scene);
+    for at in ["block#2", "checkpoint:written#3", "finish:copied"] {
+        let what = format!("SWMR, killed at {at}");
+        let dir = root.path().join(at.replace([':', '#'], "-"));
+        std::fs::create_dir(&dir).unwrap();
+        let out = dir.join("out.h5");
+        let o = vesica_at(&["run", s(&scene), "-o", s(&out), "-q"], Some(at));
+        assert!(killed(&o), "{what}: not killed: {}", text(&o));
+        if at != "finish:copied" {
+            // HDF5 refuses a normal open: the mark is there.
+            assert!(vesica::io::swmr::is_marked(&out), "{what}: no SWMR mark");
+        }
+        let o = vesica_at(&["resume", s(&out), "-q"], None);
+        assert!(o.status.success(), "{what}: {}", text(&o));
+        assert_like_reference(&dir, &ref_dir, &what);
+    }
+}
