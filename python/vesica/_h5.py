@@ -71,8 +71,8 @@ def open_file(path, swmr=False):
         if "h5clear" in low or "consistency flags" in low:
             raise VesicaValueError(
                 f"{path}: marked open for writing in SWMR mode: a live run opens with "
-                "vesica.open(path, swmr=True); a run killed hard needs `h5clear -s` "
-                "(hdf5-tools) first") from None
+                "vesica.open(path, swmr=True); a run killed hard: `vesica resume` clears "
+                "the mark (or `h5clear -s` from hdf5-tools)") from None
         if "signature" in low and os.path.getsize(path) > 0 and not _looks_hdf5(path):
             raise VesicaValueError(f"{path}: not an HDF5 file ({msg})") from None
         raise VesicaValueError(
