@@ -41,7 +41,9 @@ use control::{Control, Halt, TimeLimit};
 pub use ensemble::{Ensemble, SlotReading, Start};
 use progress::Reporter;
 pub use progress::{log_line, Progress};
-pub use resume::{extendable, resume, resume_with, ResumeOptions};
+pub use resume::{
+    extendable, leftover_checkpoint, leftovers, resume, resume_with, tidy_complete, ResumeOptions,
+};
 use triggers::{Every, Triggers};
 
 #[derive(Debug, Clone)]
@@ -118,11 +120,13 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
     // Before anything is written: the checkpoint must be the run's own file, and the
     // run must fit in memory.
     let cp_path = checkpoint::path_for(&opts.output, scene.output.checkpoint.as_deref());
+    paths::check_output_path(loaded, &opts.output)?;
     paths::check_checkpoint_path(loaded, &opts.output, &cp_path)?;
     let n = crate::setup::vertex_count(scene.mesh.p, scene.mesh.q);
     check_memory(&loaded.path, scene, n as usize)?;
     // One owner per output: held until the run returns (released by the OS if killed).
     let _lock = crate::io::lock::OutputLock::acquire(&opts.output)?;
+    crate::io::fault::kill_point("run:locked");
     if opts.output.exists() && !opts.force {
         return Err(InputError(format!(
             "{}: output exists; use --force to overwrite it",
@@ -158,6 +162,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
             RunError::Failed(format!("{}: cannot remove: {e}", opts.output.display()))
         })?;
     }
+    crate::io::finish::remove_stale(&opts.output);
     let writer = Writer::create(&opts.output, &info, scene.output.swmr).map_err(|e| {
         InputError(format!(
             "{}: cannot create output: {e}",
@@ -251,6 +256,16 @@ fn halted(h: Halt, writer: Writer, opts: &RunOptions, cp_path: PathBuf, done: u6
         return RunError::Failed(e.to_string());
     }
     let output = opts.output.clone();
+    // The frames so far, for ParaView; not part of the run's result: a warning at most.
+    let xdmf = crate::io::xdmf::xdmf_path(&output);
+    if let Err(e) = crate::io::xdmf::write_xdmf(&output, &xdmf) {
+        if opts.progress != Progress::Quiet {
+            log_line(&format!(
+                "vesica: warning: {}: no XDMF description: {e}",
+                xdmf.display()
+            ));
+        }
+    }
     match h {
         Halt::Interrupt => RunError::Interrupted {
             output,
@@ -323,6 +338,14 @@ fn drive(
         let next = triggers.block_end(c.done, sweeps);
         ens.run_block(c.done, next - c.done, plan);
         c.done = next;
+        if let Some(from) = ens.take_lineage() {
+            // A resampling moved replicas between slots: each slot's counters at the last
+            // sample are its parent's (a clone carries its parent's counters), so that
+            // the next sample's acceptance is this replica's own and a checkpoint never
+            // holds counters above a chain's.
+            c.last_stats = from.iter().map(|&p| c.last_stats[p]).collect();
+        }
+        crate::io::fault::kill_point("block");
         if let Some(m) = writer.failure() {
             // Stop at once: the file and the last good checkpoint stay as they were.
             progress.finish();
@@ -347,13 +370,14 @@ fn drive(
                 // Never let a NaN or an infinity propagate: stop, keep the last good checkpoint.
                 let (term, vertex) = ens.diagnose_non_finite(slot).unwrap_or(("total", 0));
                 progress.finish();
-                drop(writer);
-                return Err(RunError::Failed(format!(
+                let msg = format!(
                     "{}: non-finite energy at sweep {done} in slot {slot}: term `{term}`, vertex {vertex}; \
                      the last good checkpoint is {}",
                     opts.output.display(),
                     cp_path.display()
-                )));
+                );
+                writer.fail(&msg);
+                return Err(RunError::Failed(msg));
             }
             progress.update(done, &s, n, started);
             writer.sample(s);
@@ -429,6 +453,7 @@ fn drive(
     };
     let done = c.done;
     let mut best = c.best.take();
+    crate::io::fault::kill_point("sampled");
     let (quench, best_quench) = if sp.quench {
         // A process that started at the quench always finishes it (a chain of
         // time-limited jobs ends); an interrupt stops it in any case.
@@ -499,24 +524,25 @@ fn drive(
         moves_per_second: ens.moves() as f64 / wall,
         kept_checkpoint: keep.then(|| cp_path.clone()),
     };
-    writer
-        .finish(Final {
-            step: done,
-            positions: f.positions,
-            types: f.types,
-            temperature: temperatures,
-            energies,
-            replica: ens.replica_in_slot().iter().map(|&x| x as i32).collect(),
-            exchange: if tempering { stats } else { None },
-            exchange_every: sp.exchange_every,
-            ladder: ens.ladder().to_vec(),
-            quench,
-            wall_seconds: wall,
-            threads: rayon::current_num_threads(),
-            best,
-            population: ens.population(),
-        })
-        .map_err(|e| fail(&e))?;
+    control::set_finishing(true);
+    let finished = writer.finish(Final {
+        step: done,
+        positions: f.positions,
+        types: f.types,
+        temperature: temperatures,
+        energies,
+        replica: ens.replica_in_slot().iter().map(|&x| x as i32).collect(),
+        exchange: if tempering { stats } else { None },
+        exchange_every: sp.exchange_every,
+        ladder: ens.ladder().to_vec(),
+        quench,
+        wall_seconds: wall,
+        threads: rayon::current_num_threads(),
+        best,
+        population: ens.population(),
+    });
+    control::set_finishing(false);
+    finished.map_err(|e| fail(&e))?;
     // The run is whole: its checkpoint has nothing left to continue, unless `--extend`
     // can continue it at constant temperature.
     if !keep && cp_path.exists() {

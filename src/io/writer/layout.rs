@@ -37,8 +37,6 @@ pub(super) struct FileState {
     pub(super) file: Option<hdf5::File>,
     pub(super) path: PathBuf,
     pub(super) swmr: bool,
-    pub(super) slots: usize,
-    pub(super) n: usize,
     pub(super) terms: Vec<&'static str>,
     /// The growing datasets (closed before a SWMR file is reopened).
     pub(super) rows: Option<Rows>,
@@ -152,6 +150,7 @@ impl FileState {
     /// Creates the series (`resume = None`) or reopens them cut to (samples, frames) rows.
     pub(super) fn new(
         file: hdf5::File,
+        path: &Path,
         info: &RunInfo,
         resume: Option<(usize, usize)>,
         swmr: bool,
@@ -218,11 +217,9 @@ impl FileState {
             file.start_swmr()?;
         }
         Ok(FileState {
-            path: PathBuf::from(file.filename()),
+            path: path.to_path_buf(),
             file: Some(file),
             swmr,
-            slots: r,
-            n,
             terms: info.terms.clone(),
             rows: Some(rows_),
             last_flush: Instant::now(),
@@ -249,6 +246,7 @@ impl FileState {
     }
 
     pub(super) fn flush(&mut self) -> Result<(), Fail> {
+        fault::kill_point("flush");
         self.file()?.flush().map_err(self.h5("a flush"))?;
         self.space.flushed();
         self.last_flush = Instant::now();
@@ -276,12 +274,26 @@ impl FileState {
             .failure
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .get_or_insert(line);
+            .get_or_insert(line.clone());
         if clean && self.flush().is_ok() {
+            // Best effort (the disk may be full): say why the run stopped, so that
+            // `vesica info` does not take a clean stop for a crash.
+            let _ = self.mark_failed(&line);
             let _ = self.close_file();
         } else {
             self.freeze();
         }
+    }
+
+    /// Status "failed" and the one-line reason (`failure`): a run that stopped cleanly
+    /// on an error (exit 1); its last checkpoint resumes it once the cause is fixed.
+    pub(super) fn mark_failed(&mut self, why: &str) -> Result<(), Fail> {
+        self.ensure(RECORD_SLACK, "marking the output failed")?;
+        self.leave_swmr()?;
+        crate::io::provenance::end(self.file()?, "failed").map_err(self.h5("the provenance"))?;
+        attr_str(self.file()?, "failure", why).map_err(self.h5("the failure"))?;
+        attr_str(self.file()?, "status", "failed").map_err(self.h5("the status"))?;
+        self.flush()
     }
 
     /// Points HDF5's file descriptor away from the file, then closes: what HDF5 still
@@ -376,7 +388,7 @@ impl FileState {
         self.space.ensure(bytes, what).map_err(Fail::Clean)
     }
 
-    pub(super) fn write(&mut self, rec: Record) -> Result<(), Fail> {
+    pub(super) fn write(&mut self, rec: Record, shared: &Shared) -> Result<(), Fail> {
         match rec {
             Record::Sample(s) => {
                 let need = self.rows()?.sample_bytes();
@@ -416,7 +428,6 @@ impl FileState {
                 rows.frame_types.push(&f.types).map_err(bad)?;
                 self.flush()?;
             }
-            Record::Final(f) => self.write_final(&f)?,
             Record::Checkpoint(cp, path) => {
                 self.flush()?;
                 checkpoint::write_atomic(&path, &cp).map_err(|e| {
@@ -426,6 +437,10 @@ impl FileState {
                         describe_io(&e)
                     ))
                 })?;
+                *shared
+                    .last_checkpoint
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner()) = Some((path.clone(), cp.done));
                 self.last_checkpoint = Some((path, cp.done));
             }
             Record::Interrupted => {
@@ -436,6 +451,7 @@ impl FileState {
                 attr_str(self.file()?, "status", "interrupted").map_err(self.h5("the status"))?;
                 self.flush()?;
             }
+            Record::Failed(why) => self.mark_failed(&why)?,
             Record::Sync(_) => unreachable!("answered by the writer loop"),
         }
         Ok(())
