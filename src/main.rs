@@ -23,7 +23,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scene (annealing or parallel tempering) and write an HDF5 file.
+    /// Run a scene (annealing, parallel tempering or population annealing, then the quench if
+    /// asked) and write an HDF5 file.
     #[command(after_help = RUN_EXAMPLES)]
     Run {
         /// The scene file (TOML).
@@ -58,6 +59,7 @@ enum Command {
         /// Worker threads (default: all cores). The output does not depend on it.
         #[arg(long)]
         threads: Option<usize>,
+        /// No progress output.
         #[arg(short, long)]
         quiet: bool,
         /// Checkpoint and stop (exit 3) before this process has run H hours (at 99% of H).

@@ -536,3 +536,46 @@ fn provenance_records_the_run_and_each_resume() {
     assert!(s2[1]["command_line"].as_str().unwrap().contains("resume"));
     assert!(s2[0]["start_time"].as_str() <= s2[1]["start_time"].as_str());
 }
+
+/// Every option of every command says what it does in `--help` (an empty description,
+/// as `resume -q` once had, is a user left guessing).
+#[test]
+fn every_option_of_every_command_is_described_in_its_help() {
+    let top = String::from_utf8(run_ok(&["--help"]).stdout).unwrap();
+    let commands: Vec<String> = top
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next().map(String::from))
+        .filter(|c| c != "help")
+        .collect();
+    assert!(commands.len() >= 9, "{commands:?}");
+    for c in &commands {
+        let help = String::from_utf8(run_ok(&[c, "--help"]).stdout).unwrap();
+        let options: Vec<&str> = help
+            .lines()
+            .skip_while(|l| !l.starts_with("Options:"))
+            .skip(1)
+            .take_while(|l| !l.trim().is_empty())
+            .collect();
+        for (k, l) in options.iter().enumerate() {
+            let t = l.trim_start();
+            if !t.starts_with('-') {
+                continue; // a description line
+            }
+            // The flag column ends at the first run of two spaces and a description
+            // follows, or (long help) the next line is an indented description.
+            let same_line = t
+                .split_once("  ")
+                .is_some_and(|(_, d)| !d.trim().is_empty());
+            let next_line = options
+                .get(k + 1)
+                .is_some_and(|n| !n.trim().is_empty() && !n.trim_start().starts_with('-'));
+            assert!(
+                same_line || next_line,
+                "`vesica {c} --help`: {l:?} has no description"
+            );
+        }
+    }
+}
