@@ -31,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 
 import h5py
 
@@ -44,7 +45,6 @@ FIELDS = [
 def beyond_theta_c(f):
     """Fraction of edges whose dihedral exceeds theta_c in /final slot 0."""
     import numpy as np
-    import tomllib
 
     scene = tomllib.loads(f.attrs["scene"])
     energy = scene.get("energy", {})
@@ -138,8 +138,6 @@ def main():
         with h5py.File(src, "r") as f:
             scene = f.attrs["scene"]
             n = int(f.attrs["n_vertices"])
-        import tomllib
-
         sc = tomllib.loads(scene)
         scene_path = os.path.join(tmp, "scene.toml")
         # Without the quench keys, so that binaries from before them read it too; each

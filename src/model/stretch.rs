@@ -82,14 +82,8 @@ impl<M: Material> Term<M> for Stretch {
         e
     }
 
-    fn add_gradient(&self, mesh: &Mesh, s: &Shell, m: &M, grad: &mut [Vec3], _: &mut [Vec3]) {
-        for &[a, b] in &mesh.edges {
-            let (a, b) = (a as usize, b as usize);
-            let r = s.x[a] - s.x[b];
-            let l = r.norm();
-            let f = m.eps_edge(s.types[a], s.types[b]) * (l - 1.0) / l;
-            grad[a] += r * f;
-            grad[b] -= r * f;
-        }
+    fn add_gradient(&self, mesh: &Mesh, s: &Shell, m: &M, grad: &mut [Vec3], scratch: &mut [Vec3]) {
+        // The same pass as the quench's (the energy it also sums is one spring per edge).
+        self.add_energy_gradient_smoothed(mesh, s, m, grad, scratch, 0.0);
     }
 }

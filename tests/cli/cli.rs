@@ -359,6 +359,63 @@ fn the_quench_records_what_stopped_it_and_info_shows_it() {
     }
 }
 
+/// An anneal that ends at its lowest energy: the best configuration is slot 0's own, is
+/// quenched once, and /best carries exactly slot 0's quenched state and report.
+#[test]
+fn a_best_that_is_the_final_state_shares_its_quench() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write_scene(dir.path(), "a.toml", SMALL);
+    let out = dir.path().join("a.h5");
+    run_ok(&[
+        "run",
+        s(&scene),
+        "-o",
+        s(&out),
+        "-q",
+        "--set",
+        "sampler.quench=true",
+        "--set",
+        "energy.bend=\"critical\"",
+        "--set",
+        "energy.theta_c_deg=5.0",
+    ]);
+    let f = hdf5::File::open(&out).unwrap();
+    let best = f.group("best").unwrap();
+    let step = |g: &hdf5::Group| g.attr("step").unwrap().read_scalar::<i64>().unwrap();
+    assert_eq!(
+        step(&best),
+        step(&f.group("final").unwrap()),
+        "the best is the final state"
+    );
+    let final_x = f
+        .dataset("final/positions")
+        .unwrap()
+        .read_raw::<f64>()
+        .unwrap();
+    let best_x = best
+        .dataset("quenched_positions")
+        .unwrap()
+        .read_raw::<f64>()
+        .unwrap();
+    assert_eq!(best_x, final_x);
+    let it = best
+        .attr("quench_iterations")
+        .unwrap()
+        .read_scalar::<i64>()
+        .unwrap();
+    assert_eq!(
+        it,
+        f.dataset("quench/iterations")
+            .unwrap()
+            .read_raw::<i64>()
+            .unwrap()[0]
+    );
+    assert_eq!(
+        read_f64(&out, "best/quenched_energy/total"),
+        read_f64(&out, "final/energy/total")
+    );
+}
+
 #[test]
 fn a_run_can_start_from_the_final_state_of_another() {
     let dir = tempfile::tempdir().unwrap();
