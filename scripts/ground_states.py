@@ -12,6 +12,9 @@ same budgets in sweep-equivalents.
 
 Methods (each also with `[sampler.hmc]`, "+hmc"):
   anneal   the paper's single anneal, linear T = 1e-3 -> 0
+  anneal_sa  the same anneal with the displacement step adapted per stage
+           ([sampler.step_adapt], target acceptance 0.3, stages of 1% of the anneal);
+           not in the default method list (--methods anneal anneal_sa)
   best4    kind = "anneal", replicas = 4 (independent restarts), budget/4 sweeps each
   temper4  tempering, 4 slots, geometric ladder t_max = 1e-3, ln(T_s+1/T_s) = 1.81/sqrt(1.5 N)
            (the spacing a Gaussian energy with heat capacity 3N/2 predicts for ~20 % pair
@@ -176,7 +179,7 @@ def methods_for(scene):
 
 def replicas_of(method):
     base = method.split("+")[0]
-    return {"anneal": 1, "best4": REPS, "temper4": REPS, "pop8": POP["replicas"], "plad4": REPS}[base]
+    return {"anneal": 1, "anneal_sa": 1, "best4": REPS, "temper4": REPS, "pop8": POP["replicas"], "plad4": REPS}[base]
 
 
 def plan_sweeps(method, budget, c):
@@ -203,7 +206,7 @@ def scene_text(scene, method, sweeps, seed, ladder=None, hmc=True, every=None):
     n = SCENES[scene]["n"]
     base = method.split("+")[0]
     lines = [f"seed = {seed}", SCENES[scene]["toml"]]
-    kind = {"anneal": "anneal", "best4": "anneal", "temper4": "tempering", "pop8": "population", "plad4": "tempering"}[base]
+    kind = {"anneal": "anneal", "anneal_sa": "anneal", "best4": "anneal", "temper4": "tempering", "pop8": "population", "plad4": "tempering"}[base]
     s = [
         "[sampler]",
         f'kind = "{kind}"',
@@ -226,6 +229,10 @@ def scene_text(scene, method, sweeps, seed, ladder=None, hmc=True, every=None):
         s.append(f"burnin = {min(sweeps, max(e, sweeps // 10))}")
     lines.append("\n".join(s))
     lines.append(f'[sampler.schedule]\nkind = "linear"\nt_start = {T_START!r}\nt_end = 0.0')
+    if base == "anneal_sa":
+        # Stages of 1% of the anneal, as the default's 1000 sweeps are of the 100 000 of
+        # runs/ground_state.toml; the default target acceptance.
+        lines.append(f"[sampler.step_adapt]\nevery = {max(1, sweeps // 100)}")
     if base == "pop8":
         lines.append(
             f'[sampler.population]\nevery = {POP["every"]}\n'
@@ -487,7 +494,7 @@ def run_all(a):
     else:
         small_b = a.budgets
         plan = [
-            (s, small_b, list(range(1, a.seeds + 1)), methods_for(s), 3)
+            (s, small_b, list(range(1, a.seeds + 1)), a.methods or methods_for(s), 3)
             for s in ("critical", "two_component", "line_tension", "control")
             if s in a.scenes
         ]
@@ -523,6 +530,8 @@ def main():
     ap.add_argument("--large-method", default=None)
     ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES),
                     help="which scenes to run (default all)")
+    ap.add_argument("--methods", nargs="+", default=None,
+                    help="methods of the small scenes (default: every base method and its +hmc)")
     ap.add_argument("--keep", action="store_true", help="keep the .h5 files")
     ap.add_argument("--table", default=None, help="markdown tables (default WORK/ground_states_table.md)")
     ap.add_argument("--figures", default=None, help="figure directory (default docs/figures for docs/ground_states)")

@@ -126,7 +126,7 @@ def analyze(a, gs):
                 )
             )
         budgets = sorted({r["budget"] for r in runs})
-        methods = [m for m in gs.methods_for(scene) if any(r["method"] == m for r in runs)]
+        methods = [m for m in gs.methods_for(scene) + ["anneal_sa"] if any(r["method"] == m for r in runs)]
         table += [
             f"## {gs.SCENES[scene]['title']} (`{scene}`, N = {n})",
             "",

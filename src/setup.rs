@@ -387,6 +387,7 @@ pub fn run_info(
         .into(),
         tempering,
         hmc: scene.sampler.hmc.is_some(),
+        step_adapt: scene.sampler.step_adapt.is_some(),
     }
 }
 

@@ -54,6 +54,10 @@ pub trait Ensemble: Send {
     /// One exchange round between neighbouring slots at these temperatures.
     fn exchange(&mut self, temperatures: &[f64]);
     fn adapt_ladder(&mut self);
+    /// Ends a stage of `[sampler.step_adapt]` in every chain.
+    fn adapt_steps(&mut self, target: f64);
+    /// Every chain's displacement step, in slot order.
+    fn steps(&self) -> Vec<f64>;
     fn reset_exchange_stats(&mut self);
     fn ladder(&self) -> &[f64];
     fn replica_in_slot(&self) -> &[usize];
@@ -226,6 +230,16 @@ impl Ensemble for VesicleEnsemble {
         if let Engine::Tempering(t) = &mut self.engine {
             t.adapt_ladder();
         }
+    }
+
+    fn adapt_steps(&mut self, target: f64) {
+        for c in self.chains_mut() {
+            c.adapt_step(target);
+        }
+    }
+
+    fn steps(&self) -> Vec<f64> {
+        (0..self.slots()).map(|s| self.chain_in(s).step()).collect()
     }
 
     fn reset_exchange_stats(&mut self) {

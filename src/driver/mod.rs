@@ -189,6 +189,7 @@ fn take_sample(
     plan: &TemperaturePlan,
     c: &mut Counters,
     info_hmc: bool,
+    info_step: bool,
 ) -> Sample {
     let readings = ens.read_slots();
     let r = readings.len();
@@ -199,6 +200,7 @@ fn take_sample(
         acceptance_displacement: Vec::with_capacity(r),
         acceptance_swap: Vec::with_capacity(r),
         acceptance_hmc: Vec::with_capacity(r),
+        step_size: if info_step { ens.steps() } else { Vec::new() },
         drift: Vec::with_capacity(r),
         replica: Vec::with_capacity(r),
     };
@@ -309,6 +311,10 @@ fn drive(
         } else {
             Every::never()
         },
+        step_stage: match &sp.step_adapt {
+            Some(a) => Every::sweeps(a.every),
+            None => Every::never(),
+        },
     };
     let cp_path = checkpoint::path_for(&opts.output, out.checkpoint.as_deref());
     // The writer's errors already name the file, the cause and the last good checkpoint.
@@ -316,7 +322,13 @@ fn drive(
     let mut progress = Reporter::new(opts.progress, c.done, sweeps);
 
     if c.done == 0 && c.samples == 0 {
-        writer.sample(take_sample(ens.as_mut(), plan, &mut c, info.hmc));
+        writer.sample(take_sample(
+            ens.as_mut(),
+            plan,
+            &mut c,
+            info.hmc,
+            info.step_adapt,
+        ));
         writer.frame(ens.frame(0));
         c.samples = 1;
         c.frames = 1;
@@ -363,9 +375,12 @@ fn drive(
                 }
             }
         }
+        if let (true, Some(a)) = (triggers.step_stage.due(done), &sp.step_adapt) {
+            ens.adapt_steps(a.target);
+        }
         let sample_due = triggers.sample.due(done);
         if sample_due || done == sweeps {
-            let s = take_sample(ens.as_mut(), plan, &mut c, info.hmc);
+            let s = take_sample(ens.as_mut(), plan, &mut c, info.hmc, info.step_adapt);
             if let Some(slot) = s.energies.iter().position(|e| !e.total().is_finite()) {
                 // Never let a NaN or an infinity propagate: stop, keep the last good checkpoint.
                 let (term, vertex) = ens.diagnose_non_finite(slot).unwrap_or(("total", 0));

@@ -33,6 +33,10 @@ pub trait Replica: Chain + Sync {
     /// Recomputes the energy, returning it and the running value's drift from it.
     fn resync(&mut self) -> (Energies, f64);
     fn stats(&self) -> MoveStats;
+    /// Ends a stage of `[sampler.step_adapt]` (`VesicleChain::adapt_step`).
+    fn adapt_step(&mut self, target: f64);
+    /// The displacement step zeta.
+    fn step(&self) -> f64;
     fn shell(&self) -> &Shell;
     fn set_shell(&mut self, shell: Shell);
     /// The fresh energy of the configuration under the replica's own Hamiltonian.
@@ -128,6 +132,14 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Replica for LadderChain<M,
 
     fn stats(&self) -> MoveStats {
         self.chain.stats
+    }
+
+    fn adapt_step(&mut self, target: f64) {
+        self.chain.adapt_step(target)
+    }
+
+    fn step(&self) -> f64 {
+        self.chain.step
     }
 
     fn shell(&self) -> &Shell {

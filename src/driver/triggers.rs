@@ -33,16 +33,24 @@ pub struct Triggers {
     pub frame: Every,
     pub checkpoint: Every,
     pub exchange: Every,
+    /// The end of a stage of `[sampler.step_adapt]`.
+    pub step_stage: Every,
 }
 
 impl Triggers {
     /// The end of the block that starts after sweep `done`: the next sweep at which any
     /// event is due, or the end of the run.
     pub fn block_end(&self, done: u64, sweeps: u64) -> u64 {
-        [self.sample, self.frame, self.checkpoint, self.exchange]
-            .iter()
-            .filter_map(|e| e.next_after(done))
-            .fold(sweeps, u64::min)
+        [
+            self.sample,
+            self.frame,
+            self.checkpoint,
+            self.exchange,
+            self.step_stage,
+        ]
+        .iter()
+        .filter_map(|e| e.next_after(done))
+        .fold(sweeps, u64::min)
     }
 }
 
@@ -57,6 +65,7 @@ mod tests {
             frame: Every::sweeps(1000),
             checkpoint: Every::sweeps(250),
             exchange: Every::never(),
+            step_stage: Every::never(),
         };
         let mut ends = vec![];
         let mut done = 0;

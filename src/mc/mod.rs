@@ -55,6 +55,11 @@ pub fn metropolis_with(de: f64, t: f64, u: f64) -> bool {
     u < (-de / t).exp()
 }
 
+/// The smallest step the stage adaptation sets (in edge lengths): a floor, so that the
+/// zero-temperature stages at an anneal's end, which reject nearly every move, cannot
+/// halve the step towards underflow.
+pub const MIN_STEP: f64 = 1e-7;
+
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Counter {
     pub tried: u64,
@@ -62,7 +67,6 @@ pub struct Counter {
 }
 
 impl Counter {
-    /// The moves counted since an earlier reading of this counter.
     /// The moves counted since an earlier reading of this counter (none, rate NaN, when
     /// the reading is not earlier: a population clone inherits its parent's counters).
     pub fn since(&self, earlier: &Counter) -> Counter {
@@ -177,6 +181,9 @@ pub struct VesicleChain<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> {
     /// Half-width zeta of the displacement box.
     pub step: f64,
     pub stats: MoveStats,
+    /// The displacement counter when the current step-adaptation stage began (None: no
+    /// stage ended yet, or the step is fixed).
+    stage_mark: Option<Counter>,
     swapper: TypeSwapper,
     /// Scratch for the proposed move (new star normals), reused by every move.
     scratch: Displacement,
@@ -218,6 +225,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             rng,
             step,
             stats: MoveStats::default(),
+            stage_mark: None,
             swapper,
             scratch: Displacement::default(),
             sweeps: 0,
@@ -246,6 +254,21 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
     /// Whether each move attempts a type swap (several types, both present).
     fn swaps(&self) -> bool {
         M::TYPED && self.swapper.has_pairs()
+    }
+
+    /// Ends a step-adaptation stage: the next stage's step is this one's times the
+    /// ratio of the stage's displacement acceptance to `target`, the factor held to
+    /// [1/2, 2] and the step to [`MIN_STEP`, 1]. Called between sweeps only, so within a
+    /// stage the proposal is fixed and the stage an exact Metropolis chain. A stage
+    /// without a tried displacement leaves the step as it is.
+    pub fn adapt_step(&mut self, target: f64) {
+        let now = self.stats.displacement;
+        let stage = now.since(&self.stage_mark.unwrap_or_default());
+        if stage.tried > 0 {
+            let factor = (stage.rate() / target).clamp(0.5, 2.0);
+            self.step = (self.step * factor).clamp(MIN_STEP, 1.0);
+        }
+        self.stage_mark = Some(now);
     }
 
     /// Turns the random order's prefetch of the next moves' vertices on or off (it is on
@@ -529,6 +552,10 @@ pub struct ChainState {
     /// needs to continue bit for bit.
     #[serde(default, skip_serializing_if = "SweepOrder::is_random")]
     pub order: SweepOrder,
+    /// The displacement counter at the start of the current step-adaptation stage
+    /// (absent unless `[sampler.step_adapt]` ended a stage).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stage_mark: Option<Counter>,
 }
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
@@ -551,6 +578,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             sweeps: self.sweeps,
             hmc: self.hmc().cloned(),
             order: self.order,
+            stage_mark: self.stage_mark,
         }
     }
 
@@ -565,6 +593,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             rng: st.rng,
             step: st.step,
             stats: st.stats,
+            stage_mark: st.stage_mark,
             swapper: st.swapper,
             scratch: Displacement::default(),
             sweeps: st.sweeps,

@@ -117,3 +117,13 @@ pub(super) fn default_hmc_target_acceptance() -> f64 {
 pub(super) fn default_hmc_adapt() -> bool {
     true
 }
+/// A random-walk Metropolis acceptance in the usual 0.2-0.5 band, chosen before any
+/// measurement (docs/quench.md, "The anneal's tail").
+pub(super) fn default_step_target() -> f64 {
+    0.3
+}
+/// 1% of the benchmark's 100 000-sweep anneal: enough moves per stage (1000 N) for an
+/// acceptance estimate to 1e-3, many stages per anneal.
+pub(super) fn default_step_every() -> u64 {
+    1000
+}

@@ -197,6 +197,20 @@ pub struct HmcSpec {
     pub adapt: bool,
 }
 
+/// `[sampler.step_adapt]`: the anneal's displacement step zeta adapted once per stage of
+/// `every` sweeps towards an acceptance `target`, frozen within a stage (so each stage is
+/// an exact Metropolis chain with a fixed proposal). Absent: the paper's fixed zeta.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StepAdaptSpec {
+    /// The displacement acceptance each stage's step is steered towards; in (0, 1).
+    #[serde(default = "default_step_target")]
+    pub target: f64,
+    /// Sweeps per stage; >= 1.
+    #[serde(default = "default_step_every")]
+    pub every: u64,
+}
+
 /// The scene value a parameter ladder varies across the slots.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 pub enum LadderKey {
@@ -292,6 +306,8 @@ pub struct SamplerSpec {
     pub hmc: Option<HmcSpec>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub parameter_ladder: Option<ParameterLadderSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_adapt: Option<StepAdaptSpec>,
 }
 
 impl Default for SamplerSpec {
@@ -387,6 +403,8 @@ struct SamplerInput {
     hmc: Option<HmcSpec>,
     #[serde(default, deserialize_with = "opt_table")]
     parameter_ladder: Option<ParameterLadderSpec>,
+    #[serde(default, deserialize_with = "opt_table")]
+    step_adapt: Option<StepAdaptSpec>,
 }
 
 impl From<SamplerInput> for SamplerSpec {
@@ -432,6 +450,7 @@ impl From<SamplerInput> for SamplerSpec {
             population,
             hmc: i.hmc,
             parameter_ladder: i.parameter_ladder,
+            step_adapt: i.step_adapt,
         }
     }
 }

@@ -53,6 +53,7 @@ pub(super) struct Rows {
     acc_disp: Series,
     acc_swap: Option<Series>,
     acc_hmc: Option<Series>,
+    step_size: Option<Series>,
     drift: Series,
     replica: Series,
     frame_step: Series,
@@ -70,6 +71,7 @@ impl Rows {
         b += self.energy.iter().map(|s| s.next_push_bytes()).sum::<u64>();
         b += self.acc_swap.as_ref().map_or(0, |s| s.next_push_bytes());
         b += self.acc_hmc.as_ref().map_or(0, |s| s.next_push_bytes());
+        b += self.step_size.as_ref().map_or(0, |s| s.next_push_bytes());
         b + RECORD_SLACK
     }
 
@@ -201,6 +203,11 @@ impl FileState {
             },
             acc_hmc: if info.hmc {
                 Some(series::<f64>(&ga, "hmc", &[r], rows, ls)?)
+            } else {
+                None
+            },
+            step_size: if info.step_adapt {
+                Some(series::<f64>(&s, "step_size", &[r], rows, ls)?)
             } else {
                 None
             },
@@ -410,6 +417,9 @@ impl FileState {
                 }
                 if let Some(a) = &mut rows.acc_hmc {
                     a.push(&s.acceptance_hmc).map_err(bad)?;
+                }
+                if let Some(a) = &mut rows.step_size {
+                    a.push(&s.step_size).map_err(bad)?;
                 }
                 rows.drift.push(&s.drift).map_err(bad)?;
                 rows.replica.push(&s.replica).map_err(bad)?;

@@ -29,6 +29,8 @@ pub struct RunInfo {
     pub tempering: bool,
     /// The chains make HMC trajectories (`/samples/acceptance/hmc`).
     pub hmc: bool,
+    /// The displacement step adapts by stages (`/samples/step_size`).
+    pub step_adapt: bool,
 }
 
 impl RunInfo {
@@ -46,6 +48,8 @@ pub struct Sample {
     pub acceptance_swap: Vec<f64>,
     /// HMC trajectories accepted per slot since the last sample (empty without HMC).
     pub acceptance_hmc: Vec<f64>,
+    /// Each slot's displacement step zeta (empty unless it adapts by stages).
+    pub step_size: Vec<f64>,
     pub drift: Vec<f64>,
     pub replica: Vec<i32>,
 }

@@ -1,8 +1,8 @@
-//! `[sampler.population]` and `[sampler.hmc]`.
+//! `[sampler.population]`, `[sampler.hmc]` and `[sampler.step_adapt]`.
 
 use super::{Check, Checked};
 use crate::scene::message::Num;
-use crate::scene::{HmcSpec, PopulationSpec, MAX_HMC_STEPS};
+use crate::scene::{HmcSpec, PopulationSpec, StepAdaptSpec, MAX_HMC_STEPS};
 
 pub(super) fn population(c: &Check, p: &PopulationSpec) -> Checked {
     if !(p.ess_fraction > 0.0 && p.ess_fraction <= 1.0) {
@@ -45,4 +45,15 @@ pub(super) fn hmc(c: &Check, h: &HmcSpec, burnin: u64) -> Checked {
         ));
     }
     Ok(())
+}
+
+pub(super) fn step_adapt(c: &Check, a: &StepAdaptSpec) -> Checked {
+    if !(a.target > 0.0 && a.target < 1.0) {
+        return c.out_of_range(
+            "sampler.step_adapt.target",
+            Num(a.target),
+            "must be in (0, 1)",
+        );
+    }
+    c.at_least_one("sampler.step_adapt.every", a.every)
 }

@@ -63,12 +63,16 @@ pub(super) fn check(c: &Check, scene: &Scene) -> Checked {
             "sampler.parameter_ladder",
             s.parameter_ladder.is_some() && s.kind != SamplerKind::Tempering,
         ),
+        (
+            "sampler.step_adapt",
+            s.step_adapt.is_some() && s.kind != SamplerKind::Anneal,
+        ),
     ] {
         if given {
-            let needs = if table == "sampler.population" {
-                "population"
-            } else {
-                "tempering"
+            let needs = match table {
+                "sampler.population" => "population",
+                "sampler.step_adapt" => "anneal",
+                _ => "tempering",
             };
             return Err(c.fail(
                 table,
@@ -90,6 +94,9 @@ pub(super) fn check(c: &Check, scene: &Scene) -> Checked {
     }
     if let Some(h) = &s.hmc {
         methods::hmc(c, h, s.burnin)?;
+    }
+    if let Some(a) = &s.step_adapt {
+        methods::step_adapt(c, a)?;
     }
     c.positive("sampler.quench_tolerance", s.quench_tolerance)?;
     c.at_least_one("sampler.quench_max_iterations", s.quench_max_iterations)?;

@@ -33,6 +33,7 @@ pub(super) fn info() -> RunInfo {
         sampler: "anneal".into(),
         tempering: false,
         hmc: false,
+        step_adapt: false,
     }
 }
 
@@ -56,6 +57,7 @@ pub(super) fn sample(k: u64) -> Sample {
         acceptance_displacement: vec![0.5; R],
         acceptance_swap: vec![0.0; R],
         acceptance_hmc: vec![],
+        step_size: vec![],
         drift: vec![0.0; R],
         replica: (0..R as i32).collect(),
     }

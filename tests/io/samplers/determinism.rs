@@ -89,6 +89,14 @@ fn hmc_with_adaptation_resumes_bit_for_bit() {
     resumes_bit_for_bit("hmc", &hmc_scene(), 300, 500);
 }
 
+/// The kills land between stage ends: the step and the stage's counter at its start
+/// come back from the checkpoint.
+#[test]
+fn step_adaptation_resumes_bit_for_bit() {
+    let _s = SERIAL.hold();
+    resumes_bit_for_bit("step_adapt", &step_adapt_scene(), 500, 1100);
+}
+
 #[test]
 fn population_and_ladders_are_independent_of_the_thread_count() {
     let _s = SERIAL.hold();
@@ -99,6 +107,7 @@ fn population_and_ladders_are_independent_of_the_thread_count() {
         ("ladder_tc", theta_c_ladder_scene()),
         ("hmc", hmc_scene()),
         ("population_hmc", population_hmc_scene()),
+        ("step_adapt", step_adapt_scene()),
     ] {
         let scene = write_scene(dir.path(), &format!("{name}.toml"), &text);
         let one = dir.path().join(format!("{name}1.h5"));

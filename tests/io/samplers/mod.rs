@@ -13,6 +13,7 @@ mod determinism;
 mod parameter_ladders;
 mod recompute;
 mod records;
+mod step_adapt;
 
 /// One test at a time: children inherit the HDF5 files (and their locks) other tests
 /// have open in this process.
@@ -168,6 +169,20 @@ target_acceptance = 0.7
 adapt = true
 {OUTPUT}"#
     )
+}
+
+/// Two anneals whose displacement step adapts every 60 sweeps (stage ends off the sample
+/// and checkpoint grids), in the colour order (parallel phases), quenched.
+fn step_adapt_scene() -> String {
+    anneal_scene(2)
+        .replace(
+            "quench = true",
+            "quench = true\norder = \"colour\"\nstep = 0.2",
+        )
+        .replace(
+            "[sampler.schedule]",
+            "[sampler.step_adapt]\nevery = 60\n[sampler.schedule]",
+        )
 }
 
 fn run_with_threads(scene: &Path, out: &Path, threads: usize) {
