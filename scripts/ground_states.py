@@ -255,7 +255,7 @@ def scene_text(scene, method, sweeps, seed, ladder=None, hmc=True, every=None):
     return "\n".join(lines) + "\n"
 
 
-def run_vesica(vesica, text, path, quench=True):
+def run_vesica(vesica, text, path, quench=True, threads=1):
     """Run one scene; returns (cpu seconds, wall seconds, h5 path)."""
     if not quench:
         text = text.replace("quench = true", "quench = false")
@@ -266,7 +266,7 @@ def run_vesica(vesica, text, path, quench=True):
     t0 = time.time()
     with open(path + ".log", "w") as log:
         p = subprocess.Popen(
-            [vesica, "run", toml, "-o", h5, "--force", "--threads", "1"], stdout=log, stderr=subprocess.STDOUT
+            [vesica, "run", toml, "-o", h5, "--force", "--threads", str(threads)], stdout=log, stderr=subprocess.STDOUT
         )
         _, status, ru = os.wait4(p.pid, 0)
         p.returncode = os.waitstatus_to_exitcode(status)
