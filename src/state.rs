@@ -3,6 +3,10 @@
 
 use crate::mesh::{Mesh, Vec3};
 
+/// Elements (triangles, edges, vertices) per task of a parallel pass over the mesh: a
+/// few microseconds of work, so that a task costs more than handing it to a thread.
+pub const PAR_MIN_LEN: usize = 512;
+
 /// The working form of a configuration, for the move loop (the normals cached); what a
 /// file or checkpoint stores is `io::reader::Configuration` or `mc::ChainState`, from
 /// which a `Shell` is rebuilt bit for bit by `Shell::new`.
@@ -57,6 +61,19 @@ impl Shell {
         for (n, t) in self.normals.iter_mut().zip(&mesh.triangles) {
             *n = unit_normal(&x[t[0] as usize], &x[t[1] as usize], &x[t[2] as usize]);
         }
+    }
+
+    /// `refresh_normals` on the rayon pool: the same normals, bit for bit.
+    pub fn refresh_normals_par(&mut self, mesh: &Mesh) {
+        use rayon::prelude::*;
+        let x = &self.x;
+        self.normals
+            .par_iter_mut()
+            .zip(&mesh.triangles)
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(n, t)| {
+                *n = unit_normal(&x[t[0] as usize], &x[t[1] as usize], &x[t[2] as usize]);
+            });
     }
 
     #[inline(always)]

@@ -123,6 +123,7 @@ impl Mesh {
             star_rotation,
             corners_first,
             colouring: OnceLock::new(),
+            incidence: OnceLock::new(),
             defects,
             radius: mean_radius(positions),
         })

@@ -8,10 +8,12 @@
 pub mod colour;
 mod hashed;
 pub mod icosadeltahedron;
+pub mod incidence;
 
 use std::sync::OnceLock;
 
 pub use colour::Colouring;
+pub use incidence::Incidence;
 
 pub type Vec3 = nalgebra::Vector3<f64>;
 
@@ -55,6 +57,9 @@ pub struct Mesh {
     corners_first: bool,
     /// The distance-2 colouring, computed on first use (only the colour order needs it).
     colouring: OnceLock<Colouring>,
+    /// Vertex-edge, vertex-triangle and triangle-edge lists, computed on first use (only
+    /// the parallel gradient needs them).
+    incidence: OnceLock<Incidence>,
 }
 
 /// Errors in a hand-made triangulation (the builder itself never produces them).
@@ -252,6 +257,7 @@ impl Mesh {
             star_rotation,
             corners_first,
             colouring: OnceLock::new(),
+            incidence: OnceLock::new(),
             defects,
             radius: mean_radius(positions),
         })
@@ -262,6 +268,11 @@ impl Mesh {
     pub fn colouring(&self) -> &Colouring {
         self.colouring
             .get_or_init(|| colour::distance2_colouring(self))
+    }
+
+    /// The mesh's incidence lists (`incidence::Incidence`), computed once on first use.
+    pub fn incidence(&self) -> &Incidence {
+        self.incidence.get_or_init(|| Incidence::new(self))
     }
 
     /// The colouring if something has asked for it already (a colour-order chain).
@@ -331,6 +342,7 @@ impl Mesh {
             + b(&self.star_rotation)
             + b(&self.defects)
             + self.colouring.get().map_or(0, Colouring::heap_bytes)
+            + self.incidence.get().map_or(0, Incidence::heap_bytes)
     }
 }
 

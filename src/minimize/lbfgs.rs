@@ -8,6 +8,10 @@ use crate::mesh::Vec3;
 use crate::model::{Material, Model, Term};
 use crate::state::Shell;
 
+/// Vertices from which an evaluation runs on the rayon pool (`Model::
+/// energy_gradient_smoothed_par`): below, a pass is too short to share.
+pub const PAR_MIN_VERTICES: usize = 2000;
+
 /// Correction pairs kept (scipy's and most codes' default).
 const MEMORY: usize = 10;
 /// Sufficient decrease and curvature constants of the strong Wolfe conditions.
@@ -92,10 +96,15 @@ impl Work {
         w: f64,
     ) -> f64 {
         self.evaluations += 1;
-        shell.refresh_normals(&model.mesh);
-        let e = model
-            .energy_gradient_smoothed(shell, w, &mut self.g, &mut self.scratch)
-            .total();
+        // On the pool when there is one and the shell is large enough: the same bits.
+        let e = if rayon::current_num_threads() > 1 && shell.x.len() >= PAR_MIN_VERTICES {
+            shell.refresh_normals_par(&model.mesh);
+            model.energy_gradient_smoothed_par(shell, w, &mut self.g, &mut self.scratch)
+        } else {
+            shell.refresh_normals(&model.mesh);
+            model.energy_gradient_smoothed(shell, w, &mut self.g, &mut self.scratch)
+        }
+        .total();
         if e.is_finite() {
             e
         } else {

@@ -12,7 +12,7 @@
 //! Both are single-threaded per configuration and RNG-free: bitwise reproducible.
 
 mod fire;
-mod lbfgs;
+pub mod lbfgs;
 
 use crate::mesh::Vec3;
 use crate::model::{Energies, Material, Model, Term};

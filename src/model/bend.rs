@@ -6,7 +6,7 @@
 use super::material::Material;
 use super::term::{for_spokes_except, Displacement, Term};
 use crate::mesh::{Mesh, Vec3, MAX_DEGREE};
-use crate::state::{dot, Shell};
+use crate::state::{dot, Shell, PAR_MIN_LEN};
 
 /// The shape of the penalty as a function of c = n_I . n_J.
 pub trait BendLaw: Send + Sync + Clone + 'static {
@@ -195,6 +195,81 @@ impl<L: BendLaw> Bend<L> {
     }
 }
 
+impl<L: BendLaw> Bend<L> {
+    /// `gradient_with` on the pool, the same to the bit: per edge its energy and slope,
+    /// per triangle dE/dn from its edges in increasing order (as the sequential scatter
+    /// adds them) and h = P(n) dE/dn / |m|, per vertex its triangles in increasing
+    /// order; the energy summed in edge order. `scratch` has E + T entries.
+    fn gradient_with_par<M: Material>(
+        &self,
+        mesh: &Mesh,
+        s: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        w: f64,
+    ) -> f64 {
+        use rayon::prelude::*;
+        let inc = mesh.incidence();
+        let (ne, nt) = (mesh.edges.len(), mesh.triangles.len());
+        let (per_edge, rest) = scratch.split_at_mut(ne);
+        let h = &mut rest[..nt];
+        mesh.edges
+            .par_iter()
+            .zip(&mesh.edge_triangles)
+            .zip(per_edge.par_iter_mut())
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|((&[a, b], &[ti, tj]), out)| {
+                let (ni, nj) = (s.normals[ti as usize], s.normals[tj as usize]);
+                let kappa = m.kappa_edge(s.types[a as usize], s.types[b as usize]);
+                let (penalty, slope) = self.0.smooth_penalty_slope(ni.dot(&nj), w);
+                out.x = kappa * penalty;
+                out.y = kappa * slope;
+            });
+        let per_edge = &*per_edge;
+        h.par_iter_mut()
+            .enumerate()
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(t, h)| {
+                let mut dn = Vec3::zeros();
+                for &code in &inc.triangle_edges[t] {
+                    let e = (code >> 1) as usize;
+                    let [ti, tj] = mesh.edge_triangles[e];
+                    let k = per_edge[e].y;
+                    // Triangle ti gets n_j k, triangle tj gets n_i k.
+                    let other = if code & 1 == 0 { tj } else { ti };
+                    dn += s.normals[other as usize] * k;
+                }
+                let [a, b, c] = mesh.triangles[t].map(|i| i as usize);
+                let (xa, xb, xc) = (s.x[a], s.x[b], s.x[c]);
+                let area2 = (xb - xa).cross(&(xc - xa)).norm();
+                let n = s.normals[t];
+                *h = (dn - n * n.dot(&dn)) / area2;
+            });
+        let h = &*h;
+        grad.par_iter_mut()
+            .enumerate()
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(v, g)| {
+                for &code in inc.triangles_of(v) {
+                    let t = (code >> 2) as usize;
+                    let [a, b, c] = mesh.triangles[t].map(|i| i as usize);
+                    let (xa, xb, xc) = (s.x[a], s.x[b], s.x[c]);
+                    *g += match code & 3 {
+                        0 => (xb - xc).cross(&h[t]),
+                        1 => (xc - xa).cross(&h[t]),
+                        _ => (xa - xb).cross(&h[t]),
+                    };
+                }
+            });
+        let mut energy = 0.0;
+        for e in per_edge {
+            energy += e.x;
+        }
+        energy
+    }
+}
+
 impl<M: Material, L: BendLaw> Term<M> for Bend<L> {
     const NAME: &'static str = "bend";
     const KINKED: bool = L::KINKED;
@@ -229,6 +304,18 @@ impl<M: Material, L: BendLaw> Term<M> for Bend<L> {
         w: f64,
     ) -> f64 {
         self.gradient_with(mesh, s, m, grad, scratch, w)
+    }
+
+    fn add_energy_gradient_par(
+        &self,
+        mesh: &Mesh,
+        s: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        w: f64,
+    ) -> f64 {
+        self.gradient_with_par(mesh, s, m, grad, scratch, w)
     }
 
     #[inline(always)]

@@ -302,6 +302,45 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Model<M, B, L, P> {
         }
     }
 
+    /// `energy_gradient_smoothed` with its passes on the rayon pool: the same energies
+    /// and gradient to the bit on any number of threads (each vertex, triangle and edge
+    /// adds its contributions in the order of the sequential scatter; the sums run in
+    /// the sequential order). `scratch` is resized to 2 E entries.
+    pub fn energy_gradient_smoothed_par(
+        &self,
+        s: &Shell,
+        w: f64,
+        grad: &mut [Vec3],
+        scratch: &mut Vec<Vec3>,
+    ) -> Energies {
+        use rayon::prelude::*;
+        let (mesh, m) = (&*self.mesh, &self.material);
+        scratch.resize(2 * mesh.edges.len(), Vec3::zeros());
+        grad.par_iter_mut().for_each(|g| *g = Vec3::zeros());
+        let stretch = Stretch.add_energy_gradient_par(mesh, s, m, grad, scratch, w);
+        let bend = self
+            .bend
+            .add_energy_gradient_par(mesh, s, m, grad, scratch, w);
+        let line_tension = if L::POSITIONAL {
+            self.line_tension
+                .add_energy_gradient_par(mesh, s, m, grad, scratch, w)
+        } else {
+            self.line_tension.total_smoothed(mesh, s, m, w)
+        };
+        let pressure = if P::POSITIONAL {
+            self.pressure
+                .add_energy_gradient_par(mesh, s, m, grad, scratch, w)
+        } else {
+            self.pressure.total_smoothed(mesh, s, m, w)
+        };
+        Energies {
+            stretch,
+            bend,
+            line_tension,
+            pressure,
+        }
+    }
+
     /// The gradient of `energies_smoothed(s, w)`; `scratch` needs one entry per triangle.
     pub fn gradient_smoothed(&self, s: &Shell, w: f64, grad: &mut [Vec3], scratch: &mut Vec<Vec3>) {
         let (mesh, m) = (&*self.mesh, &self.material);

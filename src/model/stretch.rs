@@ -3,7 +3,7 @@
 use super::material::Material;
 use super::term::{for_spokes_except, Displacement, Term};
 use crate::mesh::{Mesh, Vec3};
-use crate::state::{distance, Shell};
+use crate::state::{distance, Shell, PAR_MIN_LEN};
 
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Stretch;
@@ -78,6 +78,55 @@ impl<M: Material> Term<M> for Stretch {
             let f = eps * (l - 1.0) / l;
             grad[a] += r * f;
             grad[b] -= r * f;
+        }
+        e
+    }
+
+    /// Per edge on the pool (force r f and spring energy), then per vertex its edges in
+    /// increasing order, as the sequential scatter adds them; the energy summed in edge
+    /// order.
+    fn add_energy_gradient_par(
+        &self,
+        mesh: &Mesh,
+        s: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        _: f64,
+    ) -> f64 {
+        use rayon::prelude::*;
+        let inc = mesh.incidence();
+        let ne = mesh.edges.len();
+        let (force, energy) = scratch[..2 * ne].split_at_mut(ne);
+        mesh.edges
+            .par_iter()
+            .zip(force.par_iter_mut().zip(energy.par_iter_mut()))
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(&[a, b], (f, en))| {
+                let (a, b) = (a as usize, b as usize);
+                let r = s.x[a] - s.x[b];
+                let l = r.norm();
+                let eps = m.eps_edge(s.types[a], s.types[b]);
+                en.x = spring(eps, l);
+                *f = r * (eps * (l - 1.0) / l);
+            });
+        let force = &*force;
+        grad.par_iter_mut()
+            .enumerate()
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(v, g)| {
+                for &code in inc.edges_of(v) {
+                    let f = force[(code >> 1) as usize];
+                    if code & 1 == 0 {
+                        *g += f;
+                    } else {
+                        *g -= f;
+                    }
+                }
+            });
+        let mut e = 0.0;
+        for en in energy.iter() {
+            e += en.x;
         }
         e
     }

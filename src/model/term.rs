@@ -78,6 +78,20 @@ pub trait Term<M: Material>: Send + Sync + Clone + 'static {
         self.add_gradient_smoothed(mesh, shell, m, grad, scratch, w);
         self.total_smoothed(mesh, shell, m, w)
     }
+    /// `add_energy_gradient_smoothed` with the work on the rayon pool where the term
+    /// can, the same energy and gradient to the bit (the default: the sequential pass).
+    /// `scratch` has `2 E` entries (E = edges).
+    fn add_energy_gradient_par(
+        &self,
+        mesh: &Mesh,
+        shell: &Shell,
+        m: &M,
+        grad: &mut [Vec3],
+        scratch: &mut [Vec3],
+        w: f64,
+    ) -> f64 {
+        self.add_energy_gradient_smoothed(mesh, shell, m, grad, scratch, w)
+    }
     /// This term with `p` set to `value`, if the term has that parameter.
     fn with_parameter(&self, _p: Parameter, _value: f64) -> Option<Self> {
         None

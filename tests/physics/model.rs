@@ -476,3 +476,78 @@ fn smoothed_law_is_bounded_and_overflow_free() {
         }
     }
 }
+
+/// The pool's energy and gradient are the sequential ones to the bit, on any number of
+/// threads: one-type Seung-Nelson, three types with critical-angle bending smoothed and
+/// exact, line tension and pressure (the sequential scatter of pressure after the
+/// parallel terms).
+fn same_in_parallel<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
+    name: &str,
+    model: &Model<M, B, L, P>,
+    s: &Shell,
+    w: f64,
+) {
+    let n = s.x.len();
+    let (mut g0, mut scratch) = (vec![Vec3::zeros(); n], Vec::new());
+    let e0 = model.energy_gradient_smoothed(s, w, &mut g0, &mut scratch);
+    for threads in [1, 2, 3, 5] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (mut g, mut scratch) = (vec![Vec3::zeros(); n], Vec::new());
+        let e = pool.install(|| model.energy_gradient_smoothed_par(s, w, &mut g, &mut scratch));
+        assert!(
+            e.values()
+                .iter()
+                .zip(e0.values())
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{name}, {threads} threads: energies {e:?} against {e0:?}"
+        );
+        let same = g
+            .iter()
+            .zip(&g0)
+            .all(|(a, b)| (0..3).all(|k| a[k].to_bits() == b[k].to_bits()));
+        assert!(same, "{name}, {threads} threads: the gradient differs");
+        let mut refreshed = s.clone();
+        pool.install(|| refreshed.refresh_normals_par(&model.mesh));
+        assert!(refreshed.normals == s.normals, "{name}: normals differ");
+    }
+    assert!(
+        g0.iter().any(|g| g.norm() > 0.0),
+        "{name}: a zero gradient proves nothing"
+    );
+}
+
+#[test]
+fn the_parallel_gradient_is_the_sequential_one_to_the_bit() {
+    let mesh = Arc::new(Mesh::icosadeltahedron(12, 3));
+    let s1 = random_shell(&mesh, 3, 0.05, 1);
+    let s3 = random_shell(&mesh, 4, 0.05, 3);
+    let u = Uniform::new(2.0, 0.7);
+    same_in_parallel(
+        "seung-nelson",
+        &Model::new(mesh.clone(), u.clone(), Bend(SeungNelson), Absent, Absent),
+        &s1,
+        0.0,
+    );
+    let critical = Model::new(
+        mesh.clone(),
+        typed3(),
+        Bend(Critical::from_degrees(9.0)),
+        LineTension { gamma: 1.0 },
+        Pressure { p: -0.2 },
+    );
+    let one_type = Model::new(
+        mesh.clone(),
+        u.clone(),
+        Bend(Critical::from_degrees(4.0)),
+        Absent,
+        Absent,
+    );
+    for w in [0.0, 1e-1, 1e-3, 1e-5] {
+        same_in_parallel("one-type critical", &one_type, &s1, w);
+    }
+    same_in_parallel("critical, exact", &critical, &s3, 0.0);
+    same_in_parallel("critical, smoothed", &critical, &s3, 1e-3);
+}

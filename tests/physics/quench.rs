@@ -480,3 +480,36 @@ fn critical_angle_quench_reaches_a_minimum_no_higher_than_fire() {
         );
     }
 }
+
+/// On a shell large enough for the evaluations to run on the pool, the L-BFGS quench
+/// gives the same shell and report on 1, 2 and 3 threads.
+#[test]
+fn the_quench_is_the_same_on_any_thread_count() {
+    let mesh = Arc::new(Mesh::icosadeltahedron(14, 4));
+    assert!(mesh.n_vertices() >= vesica::minimize::lbfgs::PAR_MIN_VERTICES);
+    let s = noisy_shell(&mesh, 5, 0.05, 1);
+    let m = Model::new(
+        mesh,
+        Uniform::new(2.0, 0.05),
+        Bend(Critical::from_degrees(4.0)),
+        Absent,
+        Absent,
+    );
+    let opts = QuenchOptions {
+        max_iterations: 400,
+        ..QuenchOptions::default()
+    };
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| checked_quench(&m, &s, &opts))
+    };
+    let (a, ra) = on(1);
+    for threads in [2, 3] {
+        let (b, rb) = on(threads);
+        assert_eq!(ra, rb, "{threads} threads");
+        assert!(a == b, "{threads} threads: another shell");
+    }
+}
