@@ -1,7 +1,10 @@
 //! What can stop or steer a run from outside its scene: SIGINT/SIGTERM (checkpoint and
 //! stop, exit 130), SIGUSR1 (checkpoint now and go on) and the wall-time limit of
 //! `--max-hours` (checkpoint and stop, exit 3). The signal handlers only set flags; the
-//! driver reads them at each block boundary and during the quench.
+//! driver reads them at each block boundary and during the quench, and an interrupt
+//! also between the [`Chunks`] of a block (whole sweeps, about a quarter of a second
+//! each), so that it is honoured within about one sweep of every replica whatever the
+//! block's length.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -103,9 +106,56 @@ impl Control {
     }
 }
 
+/// The wall time a chunk of a block aims at: an interrupt waits for the chunk under way.
+pub const CHUNK_SECONDS: f64 = 0.25;
+
+/// How a block of sweeps is cut into chunks: the first of a process is one sweep, each
+/// later one as many sweeps as the last chunk's pace fits in [`CHUNK_SECONDS`] (at
+/// least one). Every replica's sweeps depend only on its own state and the sweep's
+/// index, so how a block is cut changes nothing in the result.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Chunks {
+    /// Seconds per sweep of the last chunk (None before the first).
+    pace: Option<f64>,
+}
+
+impl Chunks {
+    /// The sweeps of the next chunk, `left` being what remains of the block (>= 1).
+    pub fn next(&self, left: u64) -> u64 {
+        let want = match self.pace {
+            None => 1,
+            Some(p) if p > 0.0 => (CHUNK_SECONDS / p).floor().clamp(1.0, u64::MAX as f64) as u64,
+            Some(_) => u64::MAX,
+        };
+        want.clamp(1, left.max(1))
+    }
+
+    /// A chunk of `sweeps` sweeps took `took`.
+    pub fn record(&mut self, sweeps: u64, took: Duration) {
+        if sweeps > 0 {
+            self.pace = Some(took.as_secs_f64() / sweeps as f64);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn chunks_start_at_one_sweep_and_follow_the_pace() {
+        let mut c = Chunks::default();
+        assert_eq!(c.next(1000), 1);
+        c.record(1, Duration::from_millis(1));
+        assert_eq!(c.next(1000), 250);
+        assert_eq!(c.next(40), 40, "never past the block");
+        c.record(250, Duration::from_secs(5));
+        assert_eq!(c.next(1000), 12);
+        c.record(12, Duration::from_secs(30));
+        assert_eq!(c.next(1000), 1, "at least one sweep");
+        c.record(1, Duration::ZERO);
+        assert_eq!(c.next(77), 77);
+    }
 
     #[test]
     fn a_time_limit_passes_at_its_fraction_and_never_overflows() {

@@ -333,17 +333,36 @@ fn drive(
     // another one like it would pass the limit.
     let mut longest_block = Duration::ZERO;
     let sampled_here = c.done < sweeps;
+    let mut chunks = control::Chunks::default();
     while c.done < sweeps {
         let block_started = Instant::now();
         let next = triggers.block_end(c.done, sweeps);
-        ens.run_block(c.done, next - c.done, plan);
-        c.done = next;
-        if let Some(from) = ens.take_lineage() {
-            // A resampling moved replicas between slots: each slot's counters at the last
-            // sample are its parent's (a clone carries its parent's counters), so that
-            // the next sample's acceptance is this replica's own and a checkpoint never
-            // holds counters above a chain's.
-            c.last_stats = from.iter().map(|&p| c.last_stats[p]).collect();
+        // The block in chunks of whole sweeps (control::Chunks): an interrupt stops the
+        // run at the end of the chunk under way, not of the block.
+        while c.done < next {
+            let count = chunks.next(next - c.done);
+            let t = Instant::now();
+            ens.run_block(c.done, count, plan);
+            chunks.record(count, t.elapsed());
+            c.done += count;
+            if let Some(from) = ens.take_lineage() {
+                // A resampling moved replicas between slots: each slot's counters at the
+                // last sample are its parent's (a clone carries its parent's counters),
+                // so that the next sample's acceptance is this replica's own and a
+                // checkpoint never holds counters above a chain's.
+                c.last_stats = from.iter().map(|&p| c.last_stats[p]).collect();
+            }
+            crate::io::fault::kill_point("chunk");
+            if c.done < next && control::stop_requested() {
+                // Inside the block: nothing is due at this sweep, and the checkpoint of
+                // it continues the block where it stopped (bitwise, as a whole one).
+                progress.finish();
+                writer.checkpoint(
+                    checkpoint_of(ens.as_ref(), info, &c, started),
+                    cp_path.clone(),
+                );
+                return Err(halted(Halt::Interrupt, writer, opts, cp_path, c.done));
+            }
         }
         crate::io::fault::kill_point("block");
         if let Some(m) = writer.failure() {

@@ -1,19 +1,35 @@
 //! Checkpoints: everything needed to continue a run exactly (positions, types, every
-//! RNG state, the ladder and its permutation, counters), as JSON with exact float
-//! round-trips, sealed with a SHA-256 checksum and written atomically (a temporary file,
-//! flushed and synced, then renamed), so a kill mid-write leaves the previous checkpoint
-//! intact and a damaged or edited one is refused.
+//! RNG state, the ladder and its permutation, counters), sealed with a checksum and
+//! written atomically (a temporary file, flushed and synced, then renamed), so a kill
+//! mid-write leaves the previous checkpoint intact and a damaged or edited one is
+//! refused.
 //!
-//! File layout (format_version 2): two lines of JSON.
+//! File layout (format_version 3, written by this vesica): one line of JSON, the
+//! header, then a binary body of exactly `bytes` bytes.
 //!
 //! ```text
-//! {"format":"vesica-checkpoint","format_version":2,"bytes":N,"sha256":"<64 hex>"}
-//! {<the Checkpoint, N bytes, serde_json>}
+//! {"format":"vesica-checkpoint","format_version":3,"bytes":N,"crc32":"<8 hex>"}
+//! <body, N bytes>
 //! ```
 //!
-//! `bytes` and `sha256` cover the second line exactly (without its final newline).
-//! Checkpoints of format_version 1 (one line, the body alone, no checksum) are still
-//! read; `Checkpoint::verify` checks them like any other.
+//! The body, little-endian throughout:
+//!
+//! ```text
+//! u64 M, then M bytes: the Checkpoint as JSON (serde_json, exact float round trips)
+//!        with every chain's x, types and swapper tables empty, and best's x and types
+//! u64 chains, u64 n (vertices per chain)
+//! per chain: n x 3 f64 positions, n u8 types, u64 L (member lists), L x u64 lengths,
+//!            n u32 members (the swapper's lists, concatenated)
+//! u64 b (0: no best), b x 3 f64 positions, b u8 types of the best configuration
+//! ```
+//!
+//! The swapper's `slot` and `pairs` tables follow from its member lists and are rebuilt
+//! on reading. `crc32` (CRC-32/ISO-HDLC, crc32fast) covers the body exactly. Per vertex
+//! and chain this is 29 bytes against the 25 of its positions and types (JSON took ~85).
+//!
+//! Checkpoints of format_version 2 (two JSON lines: the header with `sha256`, then the
+//! body) and 1 (one line, the body alone, no checksum) are still read;
+//! `Checkpoint::verify` checks them like any other.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -22,13 +38,18 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::atomic;
+use super::best::Best;
 use crate::error::InputError;
 use crate::mc::{ChainState, MoveStats};
 use crate::sampler::EngineState;
 
 pub const FORMAT: &str = "vesica-checkpoint";
-/// Written by this vesica; 1 (unchecksummed) is read too.
-pub const FORMAT_VERSION: u32 = 2;
+/// Written by this vesica (binary); 2 (JSON, SHA-256) and 1 (JSON, unchecksummed) are
+/// read too.
+pub const FORMAT_VERSION: u32 = 3;
+/// The JSON checkpoint of vesica 0.2.0 and before: read, and written only by
+/// [`encode_json`].
+pub const JSON_VERSION: u32 = 2;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -71,7 +92,12 @@ struct Header {
     format: String,
     format_version: u32,
     bytes: u64,
-    sha256: String,
+    /// format_version 2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    sha256: Option<String>,
+    /// format_version 3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    crc32: Option<String>,
 }
 
 /// `OUT.h5` -> `OUT.h5.checkpoint`, unless the scene names another path
@@ -105,14 +131,36 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The checkpoint as the bytes of its file (header line, body line).
+/// The checkpoint as the bytes of its file: the header line and the binary body
+/// (format_version 3, module doc).
 pub fn encode(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
-    let body = serde_json::to_vec(cp)?;
+    let body = encode_body(cp)?;
     let header = Header {
         format: FORMAT.into(),
         format_version: FORMAT_VERSION,
         bytes: body.len() as u64,
-        sha256: hex(&Sha256::digest(&body)),
+        sha256: None,
+        crc32: Some(format!("{:08x}", crc32fast::hash(&body))),
+    };
+    let mut out = serde_json::to_vec(&header)?;
+    out.reserve(body.len() + 1);
+    out.push(b'\n');
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+/// The checkpoint as vesica 0.2.0 wrote it (format_version 2: two JSON lines, SHA-256):
+/// what older versions read, and what the tests of reading them write.
+pub fn encode_json(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
+    let mut cp = cp.clone();
+    cp.format_version = JSON_VERSION;
+    let body = serde_json::to_vec(&cp)?;
+    let header = Header {
+        format: FORMAT.into(),
+        format_version: JSON_VERSION,
+        bytes: body.len() as u64,
+        sha256: Some(hex(&Sha256::digest(&body))),
+        crc32: None,
     };
     let mut out = serde_json::to_vec(&header)?;
     out.reserve(body.len() + 2);
@@ -120,6 +168,251 @@ pub fn encode(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
     out.extend_from_slice(&body);
     out.push(b'\n');
     Ok(out)
+}
+
+/// The type swapper's tables, read and made through its serde form (postcard encodes a
+/// struct as its fields in order: these are `mc::TypeSwapper`'s, tested).
+#[derive(Serialize, Deserialize)]
+struct Tables {
+    members: Vec<Vec<u32>>,
+    slot: Vec<u32>,
+    pairs: Vec<(u8, u8, u64)>,
+}
+
+fn tables(s: &crate::mc::TypeSwapper) -> Result<Tables, String> {
+    let bytes = postcard::to_allocvec(s).map_err(|e| e.to_string())?;
+    postcard::from_bytes(&bytes).map_err(|e| e.to_string())
+}
+
+/// The swapper of `n` vertices whose member lists are `members`: `slot` and the
+/// cumulative pair weights rebuilt. Err if a member is not a vertex or is listed twice.
+fn swapper_from(members: Vec<Vec<u32>>, n: usize) -> Result<crate::mc::TypeSwapper, String> {
+    let mut slot = vec![u32::MAX; n];
+    for list in &members {
+        for (k, &v) in list.iter().enumerate() {
+            match slot.get_mut(v as usize) {
+                Some(s) if *s == u32::MAX => *s = k as u32,
+                Some(_) => return Err(format!("vertex {v} is listed twice by the swapper")),
+                None => return Err(format!("the swapper lists vertex {v} of {n}")),
+            }
+        }
+    }
+    if slot.contains(&u32::MAX) {
+        return Err("the swapper's member lists miss a vertex".into());
+    }
+    let mut pairs = Vec::new();
+    let mut cum = 0u64;
+    for a in 0..members.len() {
+        for b in a + 1..members.len() {
+            let w = members[a].len() as u64 * members[b].len() as u64;
+            if w > 0 {
+                cum += w;
+                pairs.push((a as u8, b as u8, cum));
+            }
+        }
+    }
+    let t = Tables {
+        members,
+        slot,
+        pairs,
+    };
+    let bytes = postcard::to_allocvec(&t).map_err(|e| e.to_string())?;
+    postcard::from_bytes(&bytes).map_err(|e| e.to_string())
+}
+
+fn put_u64(out: &mut Vec<u8>, v: u64) {
+    out.extend_from_slice(&v.to_le_bytes());
+}
+
+fn put_positions(out: &mut Vec<u8>, x: &[[f64; 3]]) {
+    out.reserve(24 * x.len());
+    for p in x {
+        for a in p {
+            out.extend_from_slice(&a.to_le_bytes());
+        }
+    }
+}
+
+fn encode_body(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
+    // The JSON part: the checkpoint without its per-vertex arrays (small fields cloned).
+    let meta = Checkpoint {
+        format: cp.format.clone(),
+        format_version: FORMAT_VERSION,
+        scene: cp.scene.clone(),
+        done: cp.done,
+        chains: cp
+            .chains
+            .iter()
+            .map(|c| ChainState {
+                x: Vec::new(),
+                types: Vec::new(),
+                energy: c.energy,
+                rng: c.rng.clone(),
+                step: c.step,
+                stats: c.stats,
+                swapper: crate::mc::TypeSwapper::new(&[], 0),
+                sweeps: c.sweeps,
+                hmc: c.hmc.clone(),
+                order: c.order,
+            })
+            .collect(),
+        engine: cp.engine.clone(),
+        last_stats: cp.last_stats.clone(),
+        max_drift: cp.max_drift,
+        samples_written: cp.samples_written,
+        frames_written: cp.frames_written,
+        extra_samples: cp.extra_samples,
+        wall_seconds: cp.wall_seconds,
+        population: cp.population.clone(),
+        best: cp.best.as_ref().map(|b| Best {
+            step: b.step,
+            slot: b.slot,
+            replica: b.replica,
+            energy: b.energy,
+            x: Vec::new(),
+            types: Vec::new(),
+        }),
+    };
+    let json = serde_json::to_vec(&meta)?;
+    let n = cp.chains.first().map_or(0, |c| c.x.len());
+    let mut out = Vec::with_capacity(json.len() + 64 + cp.chains.len() * (29 * n + 64));
+    put_u64(&mut out, json.len() as u64);
+    out.extend_from_slice(&json);
+    put_u64(&mut out, cp.chains.len() as u64);
+    put_u64(&mut out, n as u64);
+    for c in &cp.chains {
+        if c.x.len() != n || c.types.len() != n {
+            return Err(serde::ser::Error::custom(
+                "the chains of a checkpoint have different sizes",
+            ));
+        }
+        put_positions(&mut out, &c.x);
+        out.extend_from_slice(&c.types);
+        let t = tables(&c.swapper).map_err(serde::ser::Error::custom)?;
+        put_u64(&mut out, t.members.len() as u64);
+        for list in &t.members {
+            put_u64(&mut out, list.len() as u64);
+        }
+        for v in t.members.iter().flatten() {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    match &cp.best {
+        Some(b) => {
+            put_u64(&mut out, b.x.len() as u64);
+            put_positions(&mut out, &b.x);
+            out.extend_from_slice(&b.types);
+        }
+        None => put_u64(&mut out, 0),
+    }
+    Ok(out)
+}
+
+/// A reader of the binary body: every read bounded, Err("truncated ...") past the end.
+struct Cursor<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, len: usize, what: &str) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(len).filter(|&e| e <= self.bytes.len());
+        match end {
+            Some(e) => {
+                let s = &self.bytes[self.at..e];
+                self.at = e;
+                Ok(s)
+            }
+            None => Err(format!(
+                "corrupted checkpoint ({what} runs past the end of the body)"
+            )),
+        }
+    }
+
+    fn u64(&mut self, what: &str) -> Result<u64, String> {
+        let b = self.take(8, what)?;
+        Ok(u64::from_le_bytes(b.try_into().expect("8 bytes")))
+    }
+
+    /// A count of items of `size` bytes each that must fit in what is left.
+    fn count(&mut self, size: usize, what: &str) -> Result<usize, String> {
+        let v = self.u64(what)?;
+        let left = (self.bytes.len() - self.at) as u64;
+        if v.checked_mul(size.max(1) as u64).is_none_or(|b| b > left) {
+            return Err(format!(
+                "corrupted checkpoint ({what} = {v} is beyond the body)"
+            ));
+        }
+        Ok(v as usize)
+    }
+
+    fn positions(&mut self, n: usize, what: &str) -> Result<Vec<[f64; 3]>, String> {
+        let b = self.take(24 * n, what)?;
+        Ok(b.chunks_exact(24)
+            .map(|p| {
+                let f = |k: usize| f64::from_le_bytes(p[8 * k..8 * k + 8].try_into().unwrap());
+                [f(0), f(1), f(2)]
+            })
+            .collect())
+    }
+}
+
+fn decode_body(body: &[u8]) -> Result<Checkpoint, String> {
+    let corrupt = |e: &dyn std::fmt::Display| {
+        format!(
+            "truncated or corrupted checkpoint ({})",
+            clip(&e.to_string())
+        )
+    };
+    let mut c = Cursor { bytes: body, at: 0 };
+    let m = c.count(1, "the JSON part's length")?;
+    let json = c.take(m, "the JSON part")?;
+    check_word_positions(json)?;
+    let mut cp: Checkpoint = serde_json::from_slice(json).map_err(|e| corrupt(&e))?;
+    let chains = c.count(1, "the chain count")?;
+    if chains != cp.chains.len() {
+        return Err(format!(
+            "corrupted checkpoint ({chains} chains of arrays for {} chains)",
+            cp.chains.len()
+        ));
+    }
+    let n = c.count(29, "the vertex count")?;
+    for (i, chain) in cp.chains.iter_mut().enumerate() {
+        let at = |m: String| format!("chains[{i}]: {m}");
+        chain.x = c.positions(n, "positions")?;
+        chain.types = c.take(n, "types")?.to_vec();
+        let lists = c.count(8, "the member list count")?;
+        let mut lens = Vec::with_capacity(lists);
+        for _ in 0..lists {
+            lens.push(c.count(4, "a member list's length")?);
+        }
+        let mut members = Vec::with_capacity(lists);
+        for len in lens {
+            let b = c.take(4 * len, "members")?;
+            members.push(
+                b.chunks_exact(4)
+                    .map(|v| u32::from_le_bytes(v.try_into().unwrap()))
+                    .collect::<Vec<u32>>(),
+            );
+        }
+        chain.swapper = swapper_from(members, n).map_err(at)?;
+    }
+    let b = c.count(25, "the best configuration's size")?;
+    match &mut cp.best {
+        Some(best) => {
+            best.x = c.positions(b, "best positions")?;
+            best.types = c.take(b, "best types")?.to_vec();
+        }
+        None if b == 0 => {}
+        None => return Err("corrupted checkpoint (best arrays without a best)".into()),
+    }
+    if c.at != body.len() {
+        return Err(format!(
+            "corrupted checkpoint ({} bytes after its end)",
+            body.len() - c.at
+        ));
+    }
+    Ok(cp)
 }
 
 /// Writes `cp` to `path` atomically, through [`tmp_path`] (see
@@ -191,6 +484,9 @@ pub fn decode(text: &[u8]) -> Result<Checkpoint, String> {
         }
     })?;
     check_format(&header.format, header.format_version)?;
+    if header.format_version >= 3 {
+        return decode_binary(&header, &text[nl + 1..]);
+    }
     if header.format_version < 2 {
         return Err(format!(
             "checkpoint format_version {} has no checksum header: damaged or edited",
@@ -213,7 +509,8 @@ pub fn decode(text: &[u8]) -> Result<Checkpoint, String> {
             header.bytes
         ));
     }
-    if hex(&Sha256::digest(body)) != header.sha256.to_ascii_lowercase() {
+    let sha = header.sha256.as_deref().unwrap_or_default();
+    if hex(&Sha256::digest(body)) != sha.to_ascii_lowercase() {
         return Err(
             "checkpoint checksum mismatch: the file was damaged or edited (refusing to resume from it)"
                 .into(),
@@ -221,6 +518,44 @@ pub fn decode(text: &[u8]) -> Result<Checkpoint, String> {
     }
     check_word_positions(body)?;
     let cp: Checkpoint = serde_json::from_slice(body).map_err(|e| corrupt(&e))?;
+    if cp.format != FORMAT || cp.format_version != header.format_version {
+        return Err(format!(
+            "corrupted checkpoint (header says {} {}, body {:?} {})",
+            header.format,
+            header.format_version,
+            clip(&cp.format),
+            cp.format_version
+        ));
+    }
+    Ok(cp)
+}
+
+/// A format_version 3 checkpoint's body (`body`: everything after the header line).
+fn decode_binary(header: &Header, body: &[u8]) -> Result<Checkpoint, String> {
+    if (body.len() as u64) < header.bytes {
+        return Err(format!(
+            "truncated or corrupted checkpoint ({} of {} bytes)",
+            body.len(),
+            header.bytes
+        ));
+    }
+    if body.len() as u64 != header.bytes {
+        return Err(format!(
+            "corrupted checkpoint ({} bytes where the header says {})",
+            body.len(),
+            header.bytes
+        ));
+    }
+    let Some(want) = &header.crc32 else {
+        return Err("checkpoint header without its crc32: damaged or edited".into());
+    };
+    if format!("{:08x}", crc32fast::hash(body)) != want.to_ascii_lowercase() {
+        return Err(
+            "checkpoint checksum mismatch: the file was damaged or edited (refusing to resume from it)"
+                .into(),
+        );
+    }
+    let cp = decode_body(body)?;
     if cp.format != FORMAT || cp.format_version != header.format_version {
         return Err(format!(
             "corrupted checkpoint (header says {} {}, body {:?} {})",
@@ -575,14 +910,7 @@ fn counters(s: &MoveStats) -> Result<(), String> {
 /// `members[t]` lists the vertices of type t, `slot[v]` is v's place in its list, and
 /// `pairs` the cumulative weights n_a n_b of the unlike type pairs.
 fn check_swapper(c: &ChainState, n_types: usize) -> Result<(), String> {
-    #[derive(Deserialize)]
-    struct Tables {
-        members: Vec<Vec<u32>>,
-        slot: Vec<u32>,
-        pairs: Vec<(u8, u8, u64)>,
-    }
-    let v = serde_json::to_value(&c.swapper).map_err(|e| e.to_string())?;
-    let t: Tables = serde_json::from_value(v).map_err(|e| e.to_string())?;
+    let t = tables(&c.swapper)?;
     let n = c.types.len();
     if t.members.len() != n_types {
         return Err(format!(

@@ -259,8 +259,16 @@ fn item12_checkpoint_fields_are_range_checked_after_the_checksum() {
         .unwrap();
     assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", err(&o));
     let cp = crate::common::checkpoint_of(&out);
-    let good = std::fs::read_to_string(&cp).unwrap();
-    let body = good.lines().nth(1).unwrap().to_string();
+    // Edited in its JSON form (format_version 2, still read; the run writes binary).
+    let good = std::fs::read(&cp).unwrap();
+    let json = vesica::io::checkpoint::encode_json(&vesica::io::checkpoint::decode(&good).unwrap())
+        .unwrap();
+    let body = String::from_utf8(json)
+        .unwrap()
+        .lines()
+        .nth(1)
+        .unwrap()
+        .to_string();
     let v: serde_json::Value = serde_json::from_str(&body).unwrap();
     type Edit = Box<dyn Fn(&mut serde_json::Value)>;
     let edits: Vec<(&str, Edit, &str)> = vec![

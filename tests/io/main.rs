@@ -11,6 +11,7 @@
 mod common;
 
 mod analysis;
+mod checkpoints;
 mod export;
 mod faults;
 mod finish;

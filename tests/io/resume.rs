@@ -149,6 +149,15 @@ fn sigint_checkpoints_exits_130_and_resumes_identically() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("complete"));
 }
 
+/// `bytes` with the first occurrence of `from` replaced by `to` (the checkpoint is binary).
+fn replace_once(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
+    let at = bytes
+        .windows(from.len())
+        .position(|w| w == from)
+        .expect("the text to replace");
+    [&bytes[..at], to, &bytes[at + from.len()..]].concat()
+}
+
 #[test]
 fn a_damaged_or_foreign_checkpoint_is_refused() {
     let _serial = SERIAL.hold();
@@ -173,10 +182,7 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
         String::from_utf8_lossy(&o.stderr)
     );
     // Edited, checksum left stale.
-    let text = String::from_utf8(good.clone())
-        .unwrap()
-        .replacen("seed = 5", "seed = 6", 1);
-    std::fs::write(&cp, text).unwrap();
+    std::fs::write(&cp, replace_once(&good, b"seed = 5", b"seed = 6")).unwrap();
     let o = vesica()
         .args(["resume", out.to_str().unwrap()])
         .output()
@@ -202,10 +208,14 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
         String::from_utf8_lossy(&o.stderr)
     );
     // Another format version.
-    let text = String::from_utf8(good).unwrap().replacen(
-        "\"format_version\":2",
-        "\"format_version\":99",
-        1,
+    let text = replace_once(
+        &good,
+        format!(
+            "\"format_version\":{}",
+            vesica::io::checkpoint::FORMAT_VERSION
+        )
+        .as_bytes(),
+        b"\"format_version\":99",
     );
     std::fs::write(&cp, text).unwrap();
     let o = vesica()

@@ -80,7 +80,7 @@ fn refuse(f: &Fixture, name: &str, bytes: &[u8], dir: &Path) -> String {
 fn the_fixture_checkpoint_verifies() {
     let f = fixture();
     let cp = checkpoint::read(&f.cp_path).unwrap();
-    assert_eq!(cp.format_version, checkpoint::FORMAT_VERSION);
+    assert_eq!(cp.format_version, checkpoint::JSON_VERSION);
     let counts = type_counts();
     let ladder = cp.engine.ladder.clone();
     cp.verify(&expected(f, &counts, &ladder)).unwrap();
@@ -88,7 +88,16 @@ fn the_fixture_checkpoint_verifies() {
     assert_eq!(f.stored, (cp.samples_written, cp.frames_written));
     assert!(cp.done > 0 && cp.done < SWEEPS);
     // Re-encoding gives the same bytes (the checksum is of a canonical body).
-    assert_eq!(checkpoint::encode(&cp).unwrap(), f.bytes);
+    assert_eq!(checkpoint::encode_json(&cp).unwrap(), f.bytes);
+    // The binary form holds the same checkpoint, and re-encodes to the same bytes.
+    let binary = checkpoint::encode(&cp).unwrap();
+    let back = checkpoint::decode(&binary).unwrap();
+    assert_eq!(back.format_version, checkpoint::FORMAT_VERSION);
+    let mut same = cp.clone();
+    same.format_version = checkpoint::FORMAT_VERSION;
+    assert_eq!(back, same);
+    assert_eq!(checkpoint::encode(&back).unwrap(), binary);
+    back.verify(&expected(f, &counts, &ladder)).unwrap();
     // format_version 1 (no checksum) is still read.
     let mut v = body_value(&f.bytes);
     v["format_version"] = json!(1);
@@ -389,7 +398,7 @@ fn a_corpus_of_checkpoint_edits_is_refused_in_one_line() {
                 .unwrap()
                 .replacen("\"format_version\":2", "\"format_version\":99", 1)
                 .into_bytes(),
-            "format_version 99; this vesica reads 1 to 2",
+            "format_version 99; this vesica reads 1 to 3",
         ),
         (
             "version 0 header",
