@@ -48,8 +48,12 @@ def run_main(main):
 def open_file(path, swmr=False):
     """Open a vesica output file read-only (h5py.File), checking that it is one.
 
-    swmr=True opens a file that vesica writes in single-writer/multiple-reader mode
-    (scene key output.swmr = true) while it runs.
+    A run that vesica is still writing opens as it is at the writer's last flush: a
+    file in single-writer/multiple-reader mode (scene key output.swmr = true, or one
+    killed hard before `vesica resume` cleared its mark) in SWMR-read mode, whatever
+    `swmr` says, and any file that a writer holds with HDF5's file locking off
+    (HDF5's lock would refuse the reader). swmr=True asks for SWMR-read mode from the
+    start, for a run written with output.swmr = true. Nothing is ever written.
     """
     path = os.fspath(path)
     if os.path.isdir(path):
@@ -58,21 +62,29 @@ def open_file(path, swmr=False):
         raise VesicaFileNotFoundError(f"{path}: no such file")
     if not os.path.isfile(path):
         raise VesicaValueError(f"{path}: not a regular file")
+    marked = swmr_marked(path)
     try:
-        f = h5py.File(path, "r", swmr=swmr)
+        try:
+            f = h5py.File(path, "r", swmr=swmr or marked, **_no_lock(marked))
+        except OSError as e:
+            if "unable to lock file" not in " ".join(str(e).split()).lower():
+                raise
+            # A writer holds HDF5's lock: read what it has flushed, without the lock.
+            f = h5py.File(path, "r", swmr=swmr, **_no_lock(True))
     except OSError as e:
         msg = " ".join(str(e).split())
         low = msg.lower()
         # HDF5's own words; "lock" alone also matches "sblock" (a damaged superblock).
         if "unable to lock file" in low:
             raise VesicaValueError(
-                f"{path}: locked by a writer (a running vesica?); a live run is readable "
-                "only when written with output.swmr = true, opened with swmr=True") from None
+                f"{path}: locked by a writer (a running vesica?) and this h5py cannot open "
+                "without HDF5's file locking (h5py >= 3.5 with HDF5 >= 1.10.7 can): set "
+                "HDF5_USE_FILE_LOCKING=FALSE in the environment") from None
         if "h5clear" in low or "consistency flags" in low:
             raise VesicaValueError(
-                f"{path}: marked open for writing in SWMR mode: a live run opens with "
-                "vesica.open(path, swmr=True); a run killed hard: `vesica resume` clears "
-                "the mark (or `h5clear -s` from hdf5-tools)") from None
+                f"{path}: marked open for writing in SWMR mode and not readable in SWMR "
+                "mode: `vesica resume` clears the mark of a run killed hard (or "
+                "`h5clear -s` from hdf5-tools)") from None
         if "signature" in low and os.path.getsize(path) > 0 and not _looks_hdf5(path):
             raise VesicaValueError(f"{path}: not an HDF5 file ({msg})") from None
         raise VesicaValueError(
@@ -83,6 +95,32 @@ def open_file(path, swmr=False):
         f.close()
         raise VesicaValueError(f"{path}: not a vesica file (root attribute format != \"vesica\")")
     return f
+
+
+def _no_lock(off):
+    """h5py.File's keyword for HDF5's file locking off (h5py >= 3.5), when asked."""
+    if not off:
+        return {}
+    import inspect
+    try:
+        if "locking" in inspect.signature(h5py.File.__init__).parameters:
+            return {"locking": False}
+    except (TypeError, ValueError):
+        pass
+    return {}
+
+
+def swmr_marked(path):
+    """Whether the file carries HDF5's SWMR open-for-writing mark: superblock version 2
+    or 3 at offset 0 with its file-consistency flags set (a SWMR run being written, or
+    one killed hard; `vesica resume` clears it)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(12)
+    except OSError:
+        return False
+    return (len(head) == 12 and head[:8] == b"\x89HDF\r\n\x1a\n" and head[8] in (2, 3)
+            and head[11] != 0)
 
 
 def _looks_hdf5(path):

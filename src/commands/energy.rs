@@ -61,7 +61,7 @@ pub fn recompute(stored: &Stored, file: &Path) -> Result<Vec<[f64; 5]>, InputErr
 
 /// Prints stored against recomputed energies; exit 1 on a mismatch beyond 1e-9.
 pub fn check_energy(file: &Path) -> Result<ExitCode, RunError> {
-    crate::io::lock::refuse_if_held(file)?;
+    // A live run opens read-only; it has no final state yet (the reader says so).
     let f = VesicaFile::open(file)?;
     let stored = f.read_final()?;
     let fresh = recompute(&stored, file)?;

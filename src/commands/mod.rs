@@ -31,7 +31,7 @@ pub fn export(
     all_frames: bool,
     force: bool,
 ) -> Result<ExitCode, RunError> {
-    crate::io::lock::refuse_if_held(file)?;
+    // A run being written exports as of its last flush (io::reader, live files).
     let written = crate::io::export::export(file, format, output, slot, frame, all_frames, force)?;
     for w in &written {
         println!("{}", w.display());
@@ -41,7 +41,8 @@ pub fn export(
 
 /// `vesica analyze`: measures a slot, prints the report (text or JSON), stores it.
 pub fn analyze(file: &Path, slot: usize, json: bool, write: bool) -> Result<ExitCode, RunError> {
-    crate::io::lock::refuse_if_held(file)?;
+    // A live run has no final state to analyse (the reader says so); /analysis is
+    // never written into a file that a writer holds (io::analysis).
     let report = crate::io::analysis::analyze_file(file, slot, write)?;
     if json {
         println!(

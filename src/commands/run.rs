@@ -150,7 +150,7 @@ pub fn catch_signals() {
             );
         } else {
             driver::log_line(
-                "vesica: interrupt: finishing the current block (or stopping the quench), \
+                "vesica: interrupt: finishing the current sweep (or stopping the quench), \
                  then writing a checkpoint",
             );
         }

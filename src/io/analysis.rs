@@ -66,6 +66,8 @@ pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, Inp
     }
     let report = analyze(&mesh, &x, &types, &info);
     if write {
+        // Never into a file that a writer holds (it cannot be, once it is complete).
+        crate::io::lock::refuse_if_held(path)?;
         write_report(path, &report).map_err(|e| bad(path, format!("writing /analysis: {e}")))?;
     }
     Ok(report)
@@ -154,7 +156,8 @@ const INTEGER_VECTORS: &[&str] = &["defect_indices", "dihedral_counts", "facet_s
 pub fn read_report(path: &Path, slot: usize) -> Result<Report, InputError> {
     use hdf5::types::{TypeDescriptor as T, VarLenUnicode};
     use serde_json::Value as J;
-    let f = hdf5::File::open(path).map_err(|e| bad(path, format!("cannot open as HDF5: {e}")))?;
+    let (f, _) = crate::io::reader::open_read_only(path)
+        .map_err(|e| bad(path, format!("cannot open as HDF5: {e}")))?;
     let name = format!("analysis/{}", group_name(slot));
     let g = f.group(&name).map_err(|_| {
         bad(

@@ -1,6 +1,13 @@
 //! The one reader of a vesica file: every command that opens an output (resume, energy,
-//! analyze, export, [initial]) goes through [`VesicaFile::open`], which checks that it
-//! is an HDF5 file, a vesica file, and of the format version this program reads.
+//! analyze, export, info, [initial]) goes through [`VesicaFile::open`], which checks that
+//! it is an HDF5 file, a vesica file, and of the format version this program reads.
+//!
+//! Live files. A run being written (its writer holds `OUT.h5.lock`) or a SWMR file
+//! killed hard (HDF5's open-for-writing mark still set) is opened read-only with HDF5's
+//! file locking off ([`open_read_only`]), in SWMR-read mode when the file carries the
+//! mark: the reader sees the run as of the writer's last flush (every checkpoint and
+//! every few records), never waits for the writer, never takes a lock the writer
+//! needs, and never writes to the file.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -20,6 +27,8 @@ pub struct VesicaFile {
     pub status: String,
     /// The resolved scene as stored.
     pub scene_text: String,
+    /// Whether the run is being written (or a killed SWMR file), as opened.
+    pub live: Live,
 }
 
 /// One slot's configuration as a file stores it: a position per vertex and a type per
@@ -79,9 +88,42 @@ pub fn unreadable(path: &Path, e: &hdf5::Error) -> InputError {
     )
 }
 
+/// How [`open_read_only`] opened a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Live {
+    /// A writer holds the output's lock (the run is being written).
+    pub written: bool,
+    /// The file carries SWMR's open-for-writing mark (a live SWMR run, or one killed
+    /// hard): opened in SWMR-read mode.
+    pub swmr: bool,
+}
+
+/// Opens an HDF5 file read-only. A file that a vesica writer holds, or that carries the
+/// SWMR mark, is opened with HDF5's file locking off (the writer's lock would refuse a
+/// locking reader: "unable to lock file"), in SWMR-read mode for a marked file; any
+/// other file as HDF5 opens it by default.
+pub fn open_read_only(path: &Path) -> hdf5::Result<(hdf5::File, Live)> {
+    let live = Live {
+        written: crate::io::lock::holder(path).is_some(),
+        swmr: crate::io::swmr::is_marked(path),
+    };
+    if !live.written && !live.swmr {
+        return Ok((hdf5::File::open(path)?, live));
+    }
+    let mode = if live.swmr {
+        hdf5::file::OpenMode::ReadSWMR
+    } else {
+        hdf5::file::OpenMode::Read
+    };
+    let file = hdf5::File::with_options()
+        .with_fapl(|p| p.file_locking(false))
+        .open_as(path, mode)?;
+    Ok((file, live))
+}
+
 impl VesicaFile {
     pub fn open(path: &Path) -> Result<VesicaFile, InputError> {
-        let file = hdf5::File::open(path).map_err(|e| unreadable(path, &e))?;
+        let (file, live) = open_read_only(path).map_err(|e| unreadable(path, &e))?;
         let format = read_attr_str(&file, "format")
             .map_err(|_| bad(path, "not a vesica file (no `format` attribute)"))?;
         if format != FORMAT {
@@ -108,6 +150,7 @@ impl VesicaFile {
             file,
             status,
             scene_text,
+            live,
         })
     }
 
@@ -119,6 +162,19 @@ impl VesicaFile {
 
     /// An error unless the run is complete (only then is there a final state).
     pub fn require_complete(&self) -> Result<(), InputError> {
+        if self.live.written {
+            let who = crate::io::lock::holder(&self.path)
+                .map_or("another process".to_string(), |h| h.to_string());
+            let q = crate::io::provenance::shell_quote(&self.path.display().to_string());
+            return Err(bad(
+                &self.path,
+                format!(
+                    "the run is being written by {who}: it is not complete, there is no \
+                     final state yet (its frames so far: `vesica export {q} --frame -1` or \
+                     `--format xdmf`; `vesica info {q}` says how far it is)"
+                ),
+            ));
+        }
         if self.status != "complete" {
             return Err(bad(
                 &self.path,

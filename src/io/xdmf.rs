@@ -48,7 +48,8 @@ struct Layout {
 
 fn read_layout(h5: &Path) -> Result<Layout, InputError> {
     std::fs::metadata(h5).map_err(|e| bad(h5, format!("cannot read: {e}")))?;
-    let file = hdf5::File::open(h5).map_err(|e| bad(h5, format!("cannot open as HDF5: {e}")))?;
+    let (file, _) = super::reader::open_read_only(h5)
+        .map_err(|e| bad(h5, format!("cannot open as HDF5: {e}")))?;
     let format = read_attr_str(&file, "format")
         .map_err(|_| bad(h5, "not a vesica file (no `format` attribute)"))?;
     if format != FORMAT {
