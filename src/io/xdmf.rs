@@ -50,7 +50,12 @@ fn read_layout(h5: &Path) -> Result<Layout, InputError> {
     std::fs::metadata(h5).map_err(|e| bad(h5, format!("cannot read: {e}")))?;
     let (file, _) = super::reader::open_read_only(h5)
         .map_err(|e| bad(h5, format!("cannot open as HDF5: {e}")))?;
-    let format = read_attr_str(&file, "format")
+    layout_of(&file, h5)
+}
+
+/// The layout of an open vesica file (`h5` names it in errors).
+fn layout_of(file: &hdf5::File, h5: &Path) -> Result<Layout, InputError> {
+    let format = read_attr_str(file, "format")
         .map_err(|_| bad(h5, "not a vesica file (no `format` attribute)"))?;
     if format != FORMAT {
         return Err(bad(h5, format!("not a vesica file (format = {format:?})")));
@@ -111,7 +116,7 @@ fn read_layout(h5: &Path) -> Result<Layout, InputError> {
         triangles: tri[0],
         defect_flag,
         final_state,
-        type_names: read_attr_str(&file, "type_names").unwrap_or_default(),
+        type_names: read_attr_str(file, "type_names").unwrap_or_default(),
     })
 }
 
@@ -335,6 +340,27 @@ pub fn describe(source: &Path, named: &Path, xdmf: &Path) -> Result<String, Inpu
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     Ok(render(&layout, rel, &name))
+}
+
+/// Rewrites `xdmf` (atomically) for the frames an open file holds: what the writer
+/// does after each checkpoint's flush, so the description beside a run exists from its
+/// first frame on and grows with it. `h5` is the file's path.
+pub fn write_live(file: &hdf5::File, h5: &Path, xdmf: &Path) -> Result<(), InputError> {
+    let layout = layout_of(file, h5)?;
+    let rel = relative_to(h5, xdmf)?;
+    let rel = rel.to_str().ok_or_else(|| {
+        bad(
+            h5,
+            "the path is not valid UTF-8, which an XDMF file cannot name",
+        )
+    })?;
+    let name = h5
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let text = render(&layout, rel, &name);
+    super::atomic::write_atomically_fixed(xdmf, |w| w.write_all(text.as_bytes()))
+        .map_err(|e| InputError(format!("{}: cannot write: {e}", xdmf.display())))
 }
 
 /// The XDMF file written beside an output: `OUT.h5` -> `OUT.xdmf`.

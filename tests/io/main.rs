@@ -18,6 +18,7 @@ mod finish;
 mod h5md;
 mod kill_anywhere;
 mod live;
+mod live_readers;
 mod longrun;
 mod resume;
 mod samplers;

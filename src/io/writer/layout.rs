@@ -442,6 +442,10 @@ impl FileState {
                     .lock()
                     .unwrap_or_else(|e| e.into_inner()) = Some((path.clone(), cp.done));
                 self.last_checkpoint = Some((path, cp.done));
+                // The .xdmf beside the run, for the frames flushed so far (ParaView opens
+                // an unfinished run); a convenience: a failure leaves the run alone.
+                let xdmf = crate::io::xdmf::xdmf_path(&self.path);
+                let _ = crate::io::xdmf::write_live(self.file()?, &self.path, &xdmf);
             }
             Record::Interrupted => {
                 self.ensure(RECORD_SLACK, "marking the output interrupted")?;
