@@ -17,12 +17,22 @@ fn bad(file: &Path, msg: impl fmt::Display) -> InputError {
 
 /// Reads slot `slot`'s final configuration from a complete vesica file, analyses it
 /// and, with `write`, stores the report under `/analysis/slot<slot>` (replacing an
-/// earlier analysis of that slot).
+/// earlier analysis of that slot). A run that is not complete (being written,
+/// interrupted, killed) has no final state: its last stored frame is analysed instead
+/// (the report's source says which) and nothing is written into the file.
 pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, InputError> {
-    let stored = crate::io::reader::read_slot(path, slot)?;
+    let vf = crate::io::reader::VesicaFile::open(path)?;
+    let complete = vf.status == "complete" && !vf.live.written;
+    let (stored, from_frame) = if complete {
+        (vf.read_slot(slot)?, None)
+    } else {
+        let (c, k, step) = vf.read_last_frame(slot)?;
+        (c, Some((k, step)))
+    };
     let (x, types) = (stored.x, stored.types);
+    let write = write && from_frame.is_none();
     let (info, p, q) = {
-        let f = crate::io::reader::VesicaFile::open(path)?.file;
+        let f = vf.file;
         let int = |name: &str| -> Result<i64, InputError> {
             f.attr(name)
                 .and_then(|a| a.read_scalar::<i64>())
@@ -43,7 +53,19 @@ pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, Inp
             .ok();
         (
             RunInfo {
-                source: path.display().to_string(),
+                source: match from_frame {
+                    None => path.display().to_string(),
+                    Some((k, step)) => format!(
+                        "{} (frame {k}, sweep {step}: the run is {}, not complete; nothing \
+                         written)",
+                        path.display(),
+                        if vf.live.written {
+                            "being written"
+                        } else {
+                            vf.status.as_str()
+                        }
+                    ),
+                },
                 slot,
                 gamma,
                 bend,
@@ -58,7 +80,7 @@ pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, Inp
         return Err(bad(
             path,
             format!(
-                "final/positions has {} vertices; the ({p},{q}) mesh has {}",
+                "the configuration has {} vertices; the ({p},{q}) mesh has {}",
                 x.len(),
                 mesh.n_vertices()
             ),

@@ -262,6 +262,53 @@ impl VesicaFile {
     }
 }
 
+impl VesicaFile {
+    /// The last stored frame of `slot` (the frames complete in all three /frames series,
+    /// as of the writer's last flush for a live run): the configuration, the frame's
+    /// index and its sweep.
+    pub fn read_last_frame(&self, slot: usize) -> Result<(Configuration, usize, i64), InputError> {
+        let pos = self.dataset("frames/positions")?;
+        let typ = self.dataset("frames/types")?;
+        let steps: Vec<i64> = self.read_vec("frames/step")?;
+        let (ps, ts) = (pos.shape(), typ.shape());
+        if ps.len() != 4 || ps[3] != 3 || ts.len() != 3 || ts[1..] != ps[1..3] {
+            return Err(bad(
+                &self.path,
+                format!("frames/positions {ps:?} and frames/types {ts:?} do not match"),
+            ));
+        }
+        if slot >= ps[1] {
+            return Err(bad(
+                &self.path,
+                format!("no slot {slot} (frames/positions has shape {ps:?})"),
+            ));
+        }
+        let k = ps[0].min(ts[0]).min(steps.len());
+        if k == 0 {
+            return Err(bad(&self.path, "no frame stored yet"));
+        }
+        let x: Vec<f64> = pos
+            .read_slice_2d::<f64, _>((k - 1, slot, .., ..))
+            .map_err(|e| bad(&self.path, format!("frames/positions: {e}")))?
+            .iter()
+            .copied()
+            .collect();
+        let types: Vec<u8> = typ
+            .read_slice_1d::<u8, _>((k - 1, slot, ..))
+            .map_err(|e| bad(&self.path, format!("frames/types: {e}")))?
+            .to_vec();
+        let n = ps[2];
+        Ok((
+            Configuration {
+                x: slot_positions(&x, n, 0),
+                types,
+            },
+            k - 1,
+            steps[k - 1],
+        ))
+    }
+}
+
 fn slot_positions(x: &[f64], n: usize, slot: usize) -> Vec<Vec3> {
     (0..n)
         .map(|i| {

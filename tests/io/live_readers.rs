@@ -1,6 +1,7 @@
 //! Live files without SWMR and SWMR files killed hard: every reader (info, export,
 //! analyze, energy, the Python package) opens a run that is being written, read-only,
-//! and sees it up to its last flush; the .xdmf beside it exists from its first
+//! and sees it up to its last flush (analyze measures the last frame; energy says there
+//! is no final state yet); the .xdmf beside it exists from its first
 //! checkpoint and grows; the readers change nothing (the run ends bitwise as one nobody
 //! watched). A SWMR run killed with SIGKILL opens read-only in Python and in vesica's
 //! readers, and `vesica resume` recovers it by itself (no h5clear).
@@ -112,16 +113,24 @@ fn every_reader_opens_a_run_being_written_and_the_run_is_unchanged() {
     ]);
     assert!(o.status.success(), "export vtk: {}", err(&o));
     assert!(std::fs::metadata(&last).unwrap().len() > 1000);
-    for cmd in ["energy", "analyze"] {
-        let o = vesica_of(&[cmd, s(&h5)]);
-        assert_eq!(o.status.code(), Some(2), "{cmd}: {}", err(&o));
-        let e = err(&o);
-        assert!(
-            e.contains("is being written by process") && e.contains("no final state yet"),
-            "{cmd}: {e}"
-        );
-        assert_eq!(e.trim().lines().count(), 1, "{e}");
-    }
+    // energy compares the final state's stored energies: there is none yet.
+    let o = vesica_of(&["energy", s(&h5)]);
+    assert_eq!(o.status.code(), Some(2), "energy: {}", err(&o));
+    let e = err(&o);
+    assert!(
+        e.contains("is being written by process") && e.contains("no final state yet"),
+        "energy: {e}"
+    );
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+    // analyze measures the last frame flushed, and writes nothing.
+    let o = vesica_of(&["analyze", s(&h5)]);
+    assert!(o.status.success(), "analyze: {}", err(&o));
+    assert!(
+        out(&o).contains("the run is being written, not complete; nothing written")
+            && out(&o).contains("class:"),
+        "{}",
+        out(&o)
+    );
     if let Some(o) = python(PY_LIVE, &h5) {
         assert!(o.status.success(), "python: {}", err(&o));
         eprintln!("python: {}", out(&o).trim());
