@@ -11,12 +11,14 @@
 mod common;
 
 mod analysis;
+mod checkpoints;
 mod export;
 mod faults;
 mod finish;
 mod h5md;
 mod kill_anywhere;
 mod live;
+mod live_readers;
 mod longrun;
 mod resume;
 mod samplers;
