@@ -254,6 +254,7 @@ fn encode_body(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
                 sweeps: c.sweeps,
                 hmc: c.hmc.clone(),
                 order: c.order,
+                stage_mark: c.stage_mark,
             })
             .collect(),
         engine: cp.engine.clone(),
