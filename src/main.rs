@@ -145,6 +145,15 @@ enum Command {
         /// Only print the number of points (to size a job array).
         #[arg(long)]
         count: bool,
+        /// Only print what one point needs, as `points=N threads=T memory_mib=M`: T the
+        /// most replicas of a point (the threads it can use), M the largest point's memory
+        /// estimate in MiB (to size a job array's tasks: scripts/slurm_sweep.sh).
+        #[arg(long, conflicts_with = "count")]
+        estimate: bool,
+        /// Worker threads, shared by the points running at once (default: all cores). The
+        /// output does not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
         /// No progress lines on stderr.
         #[arg(short, long)]
         quiet: bool,
@@ -402,10 +411,19 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             force,
             max_hours,
             count,
+            estimate,
+            threads,
             quiet,
-        } => commands::sweep(
-            &file, &output, task_index, jobs, force, max_hours, count, quiet,
-        ),
+        } => {
+            if estimate {
+                commands::sweep_estimate(&file)
+            } else {
+                commands::set_threads(threads)?;
+                commands::sweep(
+                    &file, &output, task_index, jobs, force, max_hours, count, quiet,
+                )
+            }
+        }
         Command::Energy { file } => commands::check_energy(&file),
         Command::Mesh { p, q } => commands::describe_mesh(p, q),
         Command::Info { file, json } => commands::info(&file, json),

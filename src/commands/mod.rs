@@ -72,6 +72,8 @@ pub fn sweep(
     }
     check_max_hours(max_hours)?;
     catch_signals();
+    // SIGUSR1: every running point checkpoints (not only the first to see the request).
+    crate::sweep::catch_usr1();
     let jobs = jobs_in_range(jobs)?;
     let opts = crate::sweep::SweepOptions {
         task_index,
@@ -89,13 +91,34 @@ pub fn sweep(
     Ok(ExitCode::SUCCESS)
 }
 
+/// `vesica sweep --estimate`: what the most demanding point needs, one line for a job
+/// script: `points=N threads=T memory_mib=M` (T the most replicas of a point, M the
+/// largest `setup::memory_estimate` of a point, in MiB rounded up).
+pub fn sweep_estimate(file: &Path) -> Result<ExitCode, RunError> {
+    let sweep = crate::sweep::open(file)?;
+    let (mut threads, mut bytes) = (1u64, 0u64);
+    for i in 0..sweep.len() {
+        let sc = sweep.point(i)?.scene.scene;
+        let n = crate::setup::vertex_count(sc.mesh.p, sc.mesh.q);
+        threads = threads.max(sc.sampler.replicas as u64);
+        bytes = bytes.max(crate::setup::memory_estimate(&sc, n));
+    }
+    println!(
+        "points={} threads={threads} memory_mib={}",
+        sweep.len(),
+        bytes.div_ceil(1 << 20)
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 /// `sweep --jobs`: the cores by default, at most as many as `--threads` allows (each
 /// job is a thread; far more only thrash, and a typo like 20000 would exhaust the
 /// process table).
 fn jobs_in_range(jobs: Option<usize>) -> Result<usize, InputError> {
     let most = run::max_threads();
     match jobs {
-        None => Ok(most / run::MAX_THREADS_PER_CORE),
+        // No more points at once than `--threads` (the global pool's size) allows.
+        None => Ok((most / run::MAX_THREADS_PER_CORE).min(rayon::current_num_threads())),
         Some(j) if j > most => Err(InputError(format!(
             "--jobs: {j} is out of range: must be 1 to {most} ({} per core of the {} available)",
             run::MAX_THREADS_PER_CORE,

@@ -57,6 +57,7 @@ mod plan;
 mod progress;
 mod runner;
 mod summary;
+mod usr1;
 
 use std::fmt;
 use std::path::PathBuf;
@@ -67,6 +68,7 @@ pub use plan::{load, open, point_count, point_file_name, Sweep, MAX_POINTS};
 pub use progress::{eta_seconds, progress_text, utc_timestamp};
 pub use runner::{run_sweep, run_sweep_with, SweepOptions};
 pub use summary::{summary_columns, SUMMARY_COLUMNS, SUMMARY_FORMAT};
+pub use usr1::catch_usr1;
 
 /// One point of a sweep.
 #[derive(Debug, Clone)]

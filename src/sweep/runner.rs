@@ -11,6 +11,7 @@ use super::disk::{check_summaries, lock_dir, plan_point, remove_stale, Plan};
 use super::plan::{open, Sweep};
 use super::progress::{duration_text, SweepProgress};
 use super::summary::{read_row, write_summary};
+use super::usr1::Running;
 use super::{Action, Point, PointReport, SweepReport};
 use crate::driver::control::LIMIT_FRACTION;
 use crate::driver::{Progress, ResumeOptions, RunOptions};
@@ -289,6 +290,7 @@ fn run_queue(
     let interrupted = AtomicBool::new(false);
     let launched = AtomicBool::new(false);
     let results: Mutex<Vec<(usize, Result<Action, RunError>)>> = Mutex::new(Vec::new());
+    let running = Running::new(jobs.min(queue.len()));
     let job = || loop {
         if interrupted.load(Ordering::SeqCst) {
             break;
@@ -310,11 +312,6 @@ fn run_queue(
             break;
         };
         let t0 = Instant::now();
-        // Validated before: only a file changed since (an `[initial]`) fails here.
-        let r = sweep
-            .point(i)
-            .map_err(RunError::from)
-            .and_then(|p| run_point(&p, &dir.join(&p.file_name), plan, hours).map(|a| (p, a)));
         let label = || {
             sweep
                 .keys
@@ -324,6 +321,14 @@ fn run_queue(
                 .collect::<Vec<_>>()
                 .join(", ")
         };
+        // Validated before: only a file changed since (an `[initial]`) fails here.
+        let r = sweep.point(i).map_err(RunError::from).and_then(|p| {
+            let output = dir.join(&p.file_name);
+            let sc = &p.scene.scene;
+            let cp = crate::io::checkpoint::path_for(&output, sc.output.checkpoint.as_deref());
+            let _running = running.enter(i, label(), cp, sc.sampler.sweeps);
+            run_point(&p, &output, plan, hours).map(|a| (p, a))
+        });
         let r = match r {
             Ok((_, a)) => {
                 let what = if a == Action::Resumed {
@@ -362,14 +367,17 @@ fn run_queue(
     let per_job = (rayon::current_num_threads() / jobs.max(1)).max(1);
     std::thread::scope(|s| {
         for _ in 0..jobs {
-            s.spawn(
-                || match rayon::ThreadPoolBuilder::new().num_threads(per_job).build() {
+            s.spawn(|| {
+                match rayon::ThreadPoolBuilder::new().num_threads(per_job).build() {
                     Ok(pool) => pool.install(job),
                     // No pool (out of threads): the points share the global one.
                     Err(_) => job(),
-                },
-            );
+                }
+                running.job_done();
+            });
         }
+        // SIGUSR1: every running point checkpoints, and a line says where each is.
+        s.spawn(|| running.watch(reporter));
     });
     let mut results = results.into_inner().unwrap_or_else(|e| e.into_inner());
     results.sort_by_key(|r| r.0);
