@@ -44,7 +44,8 @@
 # Points longer than the time limit use vesica's long-run controls, `--max-hours H`
 # (checkpoint and stop, exit code 3) and SIGUSR1 (checkpoint and go on):
 #   - Every task passes `--max-hours $MAX_HOURS` to vesica, MAX_HOURS derived from the
-#     time its allocation has left (`squeue -h -j $SLURM_JOB_ID -o %L`) minus
+#     time its allocation has left (`squeue -h -j ${SLURM_ARRAY_JOB_ID}_$SLURM_ARRAY_TASK_ID
+#     -o %L`) minus
 #     WARN_SECONDS: vesica checkpoints and stops by itself before the limit, with exit
 #     code 3, and the task requeues itself.
 #   - `#SBATCH --signal=B:USR1@300`: five minutes before the limit SLURM sends SIGUSR1 to
@@ -148,8 +149,13 @@ slurm_seconds() {
 # MAX_HOURS from the time this allocation has left (unless given): vesica stops with a
 # checkpoint WARN_SECONDS before the limit, or after half the time left if that is less.
 if [[ -z "${MAX_HOURS:-}" ]]; then
-    left=$(squeue -h -j "${SLURM_JOB_ID:-}" -o %L 2>/dev/null || true)
-    if secs=$(slurm_seconds "$left"); then
+    # This task, as ARRAYJOB_TASK (the array's first task has the array's job id).
+    me=${SLURM_ARRAY_JOB_ID:+${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}}
+    left=$(squeue -h -j "${me:-${SLURM_JOB_ID:-}}" -o %L 2>&1 || true)
+    if ! secs=$(slurm_seconds "$left"); then
+        echo "$(date -Is) task ${SLURM_ARRAY_TASK_ID}: no time limit known (squeue: ${left//$'\n'/ }):" \
+            "vesica runs without --max-hours"
+    else
         run=$((secs - WARN_SECONDS))
         (( run >= secs / 2 )) || run=$((secs / 2))
         (( run >= 1 )) || run=1

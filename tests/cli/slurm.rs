@@ -2,7 +2,10 @@
 //! record their arguments, and SLURM's signals are sent by hand. Checks how the array is
 //! sized (`vesica sweep --count`), that a task runs its point, and the long-run pattern:
 //! SLURM's USR1 warning, --max-hours (exit 3), requeueing, and a point finished over
-//! three allocations that is bitwise the point of an uninterrupted sweep.
+//! three allocations that is bitwise the point of an uninterrupted sweep. Then the same
+//! script against a real single-node SLURM (tests/cli/local_slurm.sh): an array, a
+//! task killed and requeued, a task warned and requeuing itself, the summary job after
+//! the array, and its summary.csv that of a local `vesica sweep`.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -20,7 +23,8 @@ fn fake_slurm(dir: &Path) -> PathBuf {
     let bin = dir.join("bin");
     std::fs::create_dir_all(&bin).unwrap();
     let log = dir.join("slurm.log");
-    for (name, answer) in [("sbatch", "4242"), ("scontrol", "")] {
+    // squeue answers the time left of the job (-o %L).
+    for (name, answer) in [("sbatch", "4242"), ("scontrol", ""), ("squeue", "1:00:00")] {
         let p = bin.join(name);
         std::fs::write(
             &p,
@@ -100,6 +104,27 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
     assert!(l.contains("--array=0-5"), "{l}");
     assert!(l.contains("--dependency=afterany:4242"), "{l}");
     assert!(text(&o).contains("tasks 0-5"));
+    // Cores and memory from `vesica sweep --estimate` (one replica; its memory).
+    let est = String::from_utf8(
+        crate::common::command(env!("CARGO_BIN_EXE_vesica"))
+            .args(["sweep", sweep.to_str().unwrap(), "-o", "x", "--estimate"])
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap();
+    let mem: u64 = est
+        .trim()
+        .strip_prefix("points=6 threads=1 memory_mib=")
+        .unwrap_or_else(|| panic!("{est}"))
+        .parse()
+        .unwrap();
+    // 32 MiB for the program and HDF5, a few kB per vertex (N = 132).
+    assert!((32..40).contains(&mem), "{est}");
+    assert!(
+        l.contains(&format!("--cpus-per-task=1 --mem={mem}M")),
+        "{l}"
+    );
 
     // A bad sweep file: vesica's one-line reason, exit 2, nothing submitted.
     let bad = dir.path().join("bad.toml");
@@ -117,9 +142,16 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
     assert!(text(&o).contains("material.nope"), "{}", text(&o));
     assert_eq!(log(dir.path()), "");
 
-    // Task 4 runs point 4 only.
+    // Task 4 runs point 4 only, with --max-hours from the hour squeue says is left
+    // (less the 300 s of SLURM's warning).
     let o = task(dir.path(), &sweep, &out, 4).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("1:00:00 left: --max-hours 0.916667"),
+        "{}",
+        text(&o)
+    );
+    assert!(log(dir.path()).contains("squeue -h -j 77_4 -o %L"));
     let f = hdf5::File::open(out.join("point_004.h5")).unwrap();
     assert_eq!(
         vesica::io::h5::read_attr_str(&f, "status").unwrap(),
@@ -245,4 +277,266 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
         assert_eq!(x.0, y.0);
         assert!(x.1 == y.1, "{} differs over three allocations", x.0);
     }
+}
+
+/// A real single-node SLURM on localhost (tests/cli/local_slurm.sh: munged, slurmctld,
+/// slurmd in a directory of their own, on two free ports); stopped when dropped.
+struct LocalSlurm {
+    dir: PathBuf,
+    conf: PathBuf,
+}
+
+fn local_slurm_script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/cli/local_slurm.sh")
+}
+
+impl LocalSlurm {
+    /// None, with a SKIPPED line on stderr, where a real SLURM cannot run: its daemons
+    /// are not installed (./scripts/setup.sh installs slurm-wlm and munge) or this is
+    /// not root (slurmd starts jobs as their user). Any other failure to start panics.
+    fn start(dir: &Path) -> Option<LocalSlurm> {
+        let have = |b: &str| {
+            crate::common::command("bash")
+                .args(["-c", &format!("command -v {b}")])
+                .env("PATH", format!("{}:/usr/sbin:/sbin", std::env::var("PATH").unwrap()))
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        let missing: Vec<&str> = ["munged", "mungekey", "slurmctld", "slurmd", "sbatch"]
+            .into_iter()
+            .filter(|b| !have(b))
+            .collect();
+        if !missing.is_empty() {
+            eprintln!(
+                "SKIPPED: the real-SLURM test needs {} (apt-get install slurm-wlm munge; \
+                 ./scripts/setup.sh installs them); only the stand-in sbatch was tested",
+                missing.join(", ")
+            );
+            return None;
+        }
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            eprintln!(
+                "SKIPPED: the real-SLURM test needs root (slurmd starts jobs as their user); \
+                 only the stand-in sbatch was tested"
+            );
+            return None;
+        }
+        let port = || {
+            std::net::TcpListener::bind("127.0.0.1:0")
+                .unwrap()
+                .local_addr()
+                .unwrap()
+                .port()
+        };
+        let (a, b) = (port(), port());
+        let dir = dir.join("slurm");
+        let s = LocalSlurm {
+            conf: dir.join("slurm.conf"),
+            dir,
+        };
+        let o = s
+            .cmd("bash")
+            .arg(local_slurm_script())
+            .arg("start")
+            .arg(&s.dir)
+            .args([a.to_string(), b.to_string()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "local SLURM did not start: {}", text(&o));
+        Some(s)
+    }
+
+    /// A command talking to this SLURM (SLURM_CONF, the sbin directories on the PATH).
+    fn cmd(&self, program: &str) -> Command {
+        let mut c = crate::common::command(program);
+        c.env("SLURM_CONF", &self.conf).env(
+            "PATH",
+            format!("{}:/usr/sbin:/sbin", std::env::var("PATH").unwrap()),
+        );
+        c
+    }
+
+    fn out(&self, program: &str, args: &[&str]) -> String {
+        let o = self.cmd(program).args(args).output().unwrap();
+        assert!(o.status.success(), "{program} {args:?}: {}", text(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    }
+}
+
+impl Drop for LocalSlurm {
+    fn drop(&mut self) {
+        let _ = self
+            .cmd("bash")
+            .arg(local_slurm_script())
+            .arg("stop")
+            .arg(&self.dir)
+            .output();
+    }
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// summary.csv without its wall_seconds column (the only one a schedule changes).
+fn summary_without_times(p: &Path) -> Vec<Vec<String>> {
+    let t = read(p);
+    let rows: Vec<Vec<String>> = t
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    let w = rows[0].iter().position(|c| c == "wall_seconds").unwrap();
+    rows.into_iter()
+        .map(|mut r| {
+            r.remove(w);
+            r
+        })
+        .collect()
+}
+
+#[test]
+fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(slurm) = LocalSlurm::start(dir.path()) else {
+        return;
+    };
+    let d = dir.path();
+    // 4 points of ~2.6e7 moves each (a few seconds): long enough to be stopped running.
+    let sweep = sweep_file(d, 200_000, "500.0, 1000.0");
+    let out = d.join("out");
+    // vesica from the PATH (no VESICA).
+    let bin = Path::new(env!("CARGO_BIN_EXE_vesica")).parent().unwrap();
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
+    let o = slurm
+        .cmd("bash")
+        .arg(script())
+        .args(["submit", "--time=5"])
+        .current_dir(d)
+        .env("PATH", &path)
+        .env_remove("VESICA")
+        .env("SWEEP", &sweep)
+        .env("OUT", &out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let said = text(&o);
+    let job = said
+        .split_whitespace()
+        .skip_while(|w| *w != "job")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no job id in {said}"))
+        .to_string();
+    // The tasks' cores and memory are the sweep's own estimate.
+    let est = String::from_utf8(
+        crate::common::command(env!("CARGO_BIN_EXE_vesica"))
+            .args(["sweep", sweep.to_str().unwrap(), "-o", "x", "--estimate"])
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap();
+    let mem = est
+        .split_whitespace()
+        .find_map(|kv| kv.strip_prefix("memory_mib="))
+        .unwrap()
+        .to_string();
+    assert!(est.starts_with("points=4 threads=1 memory_mib="), "{est}");
+    let shown = slurm.out("scontrol", &["show", "job", &format!("{job}_0")]);
+    assert!(shown.contains("NumCPUs=1"), "{shown}");
+    assert!(shown.contains(&format!("MinMemoryNode={mem}M")), "{shown}");
+    assert!(shown.contains("TimeLimit=00:05:00"), "{shown}");
+
+    // Task 1 killed as SLURM kills (requeued by hand: SIGTERM to its processes), task 2
+    // warned as at its time limit (USR1 to the batch script only, `--signal=B:USR1`):
+    // both while their point runs.
+    wait_for(&checkpoint_of(&out.join("point_001.h5")));
+    slurm.out("scontrol", &["requeue", &format!("{job}_1")]);
+    wait_for(&checkpoint_of(&out.join("point_002.h5")));
+    slurm.out(
+        "scancel",
+        &["--batch", "--signal=USR1", &format!("{job}_2")],
+    );
+
+    // Until every job of the test is gone. SLURM holds a requeued task back for about two
+    // minutes (BeginTime); the test releases it at once.
+    let t = Instant::now();
+    loop {
+        let q = slurm.out("squeue", &["-h", "-o", "%i %t %r"]);
+        if q.trim().is_empty() {
+            break;
+        }
+        for l in q.lines() {
+            if l.ends_with("BeginTime") {
+                let id = l.split_whitespace().next().unwrap();
+                let _ = slurm
+                    .cmd("scontrol")
+                    .args(["update", &format!("jobid={id}"), "StartTime=now"])
+                    .output();
+            }
+        }
+        assert!(
+            t.elapsed().as_secs() < 300,
+            "jobs still queued after 300 s:\n{q}\n{}",
+            read(&slurm.dir.join("slurmctld.log"))
+        );
+        std::thread::sleep(Duration::from_millis(300));
+    }
+
+    let log = |name: &str| read(&d.join(format!("slurm-vesica-sweep-{job}_{name}.out")));
+    let (t1, t2) = (log("1"), log("2"));
+    // MAX_HOURS from the 5 minutes left (less than twice WARN_SECONDS: half of them),
+    // vesica from the PATH, one thread per task.
+    let exe = bin.join("vesica");
+    for l in [&t1, &t2, &log("0"), &log("3")] {
+        assert!(l.contains("5:00 left: --max-hours 0.041667"), "{l}");
+        assert!(
+            l.contains(&format!("{} sweep", exe.display())),
+            "{l}"
+        );
+        assert!(l.contains("--threads 1"), "{l}");
+    }
+    assert!(t1.contains("interrupted with a checkpoint"), "{t1}");
+    assert!(t1.contains("resume"), "{t1}");
+    assert!(t1.contains("task 1: done"), "{t1}");
+    assert!(t2.contains("SIGUSR1 to vesica"), "{t2}");
+    assert!(t2.contains("requeued (restart 1)"), "{t2}");
+    assert!(
+        t2.contains("SIGUSR1: checkpoint written, going on: point 2 ("),
+        "{t2}"
+    );
+    assert!(t2.contains("task 2: done"), "{t2}");
+    for task in ["1", "2"] {
+        let shown = slurm.out("scontrol", &["show", "job", &format!("{job}_{task}")]);
+        assert!(shown.contains("Restarts=1"), "{shown}");
+        assert!(shown.contains("JobState=COMPLETED"), "{shown}");
+    }
+    // The summary job ran after the array.
+    let summary_log = std::fs::read_dir(d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .find(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("slurm-vesica-sweep-summary-")
+        })
+        .map(|e| read(&e.path()))
+        .expect("no summary job log");
+    assert!(summary_log.contains("summary:"), "{summary_log}");
+
+    // The same sweep run here, in one process: the same summary (bar the times).
+    let local = d.join("local");
+    let o = crate::common::command(env!("CARGO_BIN_EXE_vesica"))
+        .args(["sweep", sweep.to_str().unwrap(), "-o"])
+        .arg(&local)
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let (a, b) = (
+        summary_without_times(&out.join("summary.csv")),
+        summary_without_times(&local.join("summary.csv")),
+    );
+    assert_eq!(a.len(), 5);
+    assert_eq!(a, b);
 }
