@@ -22,6 +22,21 @@ if ! pkg-config --exists hdf5 2>/dev/null; then
   fi
 fi
 
+# A real single-node SLURM (slurm-wlm, munge) for the test of scripts/slurm_sweep.sh in
+# tests/cli/slurm.rs, which starts its own slurmctld, slurmd and munged on localhost; as
+# root only (slurmd needs it): elsewhere that test prints SKIPPED.
+if ! { [ -x /usr/sbin/slurmctld ] || command -v slurmctld >/dev/null 2>&1; } \
+   || ! { [ -x /usr/sbin/munged ] || command -v munged >/dev/null 2>&1; }; then
+  if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    echo "setup: installing slurm-wlm and munge with apt-get (the real-SLURM test)"
+    slurm_install() { DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends slurm-wlm munge >/dev/null; }
+    slurm_install || { apt-get update -qq && slurm_install; } \
+      || echo "setup: could not install slurm-wlm and munge: the real-SLURM test will be skipped" >&2
+  else
+    echo "setup: no slurm-wlm/munge (needs root and apt-get): the real-SLURM test will be skipped" >&2
+  fi
+fi
+
 # pip as the user's pip would run it; on a Debian-managed Python (PEP 668) the second try
 # passes --break-system-packages.
 pip_install() {
@@ -35,6 +50,13 @@ if ! python3 -c "import h5py, numpy, matplotlib, pandas, nbclient, nbformat, ipy
            python3-pandas python3-nbclient python3-nbformat python3-ipykernel python3-wheel >/dev/null; }
   python3 -c "import h5py, numpy, matplotlib, pandas" \
     || { echo "setup: could not install h5py, numpy, matplotlib, pandas" >&2; exit 1; }
+fi
+
+# setuptools >= 77 (python/pyproject.toml's SPDX license; the wheel test builds without
+# build isolation, with this setuptools).
+if ! python3 -c "import setuptools, sys; sys.exit(int(setuptools.__version__.split('.')[0]) < 77)" >/dev/null 2>&1; then
+  echo "setup: installing setuptools >= 77"
+  pip_install "setuptools>=77" || echo "setup: could not install setuptools >= 77" >&2
 fi
 
 # The vesica Python package (python/): `import vesica` from anywhere, notebooks included.

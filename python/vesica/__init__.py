@@ -9,14 +9,15 @@
     mesh = run.mesh()                    # triangles, edges, defects, defect_flag
     run.exchange(), run.analysis(0), run.best(), run.population()   # None when absent
     run.snapshot(0, out="shape.png"); run.plot(out="run.png"); run.view(0)
+    vesica.binary(), vesica.example("quickstart.toml")   # the binary, a shipped scene
 
 The layout of the file is docs/format.md in the vesica repository; this package is
 described in docs/users.md. Errors a user can fix raise vesica.VesicaError.
 """
 from ._h5 import Config, VesicaError, run_main
-from .run import Final, Frames, Mesh, Run, open
+from .run import Final, Frames, Mesh, Run, binary, example, open
 from .view import NoViewer
 
 __version__ = "0.2.0"  # the binary's (Cargo.toml); tests/cli/python.rs checks
 __all__ = ["open", "Run", "Frames", "Final", "Mesh", "Config", "VesicaError", "NoViewer",
-           "run_main", "__version__"]
+           "run_main", "binary", "example", "__version__"]

@@ -286,3 +286,51 @@ class Run:
         from . import view
 
         return view.view(self, slot=slot, frame=frame, **kw)
+
+
+# --------------------------------------------------------------------------------
+# The binary and the example scenes, for notebooks and scripts outside the repository
+
+
+def binary():
+    """The path of the vesica binary, as a string.
+
+    In this order: the environment variable ``VESICA``; ``vesica`` on the PATH
+    (``cargo install --path .`` from the repository root puts it in ~/.cargo/bin); the
+    release build ``target/release/vesica`` of the repository this package was imported
+    from (``pip install -e ./python``, or ``PYTHONPATH=python``). Raises VesicaError
+    (also a FileNotFoundError) saying what to do when none exists.
+    """
+    import shutil
+
+    env = os.environ.get("VESICA")
+    if env:
+        if not (os.path.isfile(env) and os.access(env, os.X_OK)):
+            raise _h5.VesicaFileNotFoundError(f"VESICA={env!r} is not an executable file")
+        return env
+    found = shutil.which("vesica")
+    if found:
+        return found
+    checkout = os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, os.pardir,
+                            "target", "release", "vesica")
+    if os.path.isfile(checkout) and os.access(checkout, os.X_OK):
+        return os.path.normpath(checkout)
+    raise _h5.VesicaFileNotFoundError(
+        "no vesica binary: set VESICA=/path/to/vesica, or put vesica on the PATH "
+        "(`cargo install --path .` in the repository), or build it in the repository this "
+        "package is imported from (`cargo build --release`)")
+
+
+def example(name):
+    """The path (a pathlib.Path) of an example scene shipped with the package, e.g.
+    ``vesica.example("quickstart.toml")``: the repository's runs/<name>, installed with
+    the package so that it is found from any directory."""
+    import pathlib
+
+    here = pathlib.Path(__file__).resolve().parent / "scenes"
+    p = here / name
+    if not p.is_file():
+        have = sorted(x.name for x in here.glob("*.toml"))
+        raise _h5.VesicaFileNotFoundError(
+            f"no example scene {name!r} in the package (there are: {', '.join(have)})")
+    return p

@@ -26,6 +26,13 @@
 //!   annealed icosahedra measured below are gently curved (most in-face edges are at
 //!   0.3 - 1.2 theta_s), so a stricter threshold would break them up: at 1.0 theta_s
 //!   they split into 2-6 large pieces, at 1.5 theta_s they are exactly the 20 faces.
+//!   A face is a facet of its own only if every ridge around it is a crease all along:
+//!   one flatter edge joins it to its neighbour. Sharp icosahedra with ridges broken in
+//!   places (short anneals, critical-angle shells) thus report 1 - 15 large facets, and
+//!   tens of small ones (>= 6 triangles, enclosed by creases); a gently buckled shell
+//!   without creases is 1 facet. The class does not rest on these counts for
+//!   icosahedra; the printed report adds a note saying so whenever an icosahedron's
+//!   counts are not both 20 ([`Report::facet_note`]).
 //! - ridge edge: dihedral angle > [`RIDGE_FACTOR`] theta_s = 4 theta_s;
 //! - bent edge (`bent_fraction`): dihedral angle > theta_c for critical-angle runs,
 //!   otherwise > [`DEFAULT_BENT_DEG`] = 10 degrees;

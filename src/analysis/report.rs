@@ -126,6 +126,39 @@ pub struct Report {
     pub class_criteria: String,
 }
 
+impl Report {
+    /// For an icosahedron whose facet counts are not simply its 20 faces: what they mean,
+    /// for a user expecting 20 (printed under the facets). None otherwise.
+    pub fn facet_note(&self) -> Option<String> {
+        if !self.shape_class.ends_with("icosahedron")
+            || (self.facet_count == 20 && self.large_facet_count == 20)
+        {
+            return None;
+        }
+        Some(format!(
+            "an icosahedron has 20 faces: read large_facet_count ({}), not facet_count ({}), \
+             which also counts small regions (>= {MIN_FACET_TRIANGLES} triangles, under a \
+             quarter of a face) that creases enclose. A facet is a region closed off by \
+             creases (dihedral >= {:.3} deg): a face whose ridge has a gap (one flatter \
+             edge) is one facet with its neighbour, a crease across a face splits it, and a \
+             gently buckled shell without creases is 1 facet; so large_facet_count is 20 \
+             only when the 30 ridges are unbroken creases. Whether an icosahedron is smooth \
+             or sharp does not depend on these counts: it rests on the {} defects at \
+             corners, the ridges \
+             ({:.1}% of their length on the defect-to-defect geodesics, {} junctions off \
+             the defects) and corner_sharpness {:.2} (sharp from {}).",
+            self.large_facet_count,
+            self.facet_count,
+            self.facet_flat_deg,
+            self.defects_at_corners,
+            100.0 * self.ridge_on_geodesics,
+            self.ridge_junctions_off_defects,
+            self.corner_sharpness,
+            super::CLASS_SHARP_CORNER
+        ))
+    }
+}
+
 impl fmt::Display for Report {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let src = if self.source.is_empty() {
@@ -243,6 +276,19 @@ impl fmt::Display for Report {
             100.0 * self.facet_area_fraction
         )?;
         writeln!(f, "    sizes: [{}{more}]", sizes.join(", "))?;
+        if let Some(note) = self.facet_note() {
+            // Wrapped at 88 columns, continued under its first word.
+            let mut line = String::from("    note:");
+            for word in note.split(' ') {
+                if line.len() + 1 + word.len() > 88 && line.len() > 10 {
+                    writeln!(f, "{line}")?;
+                    line = String::from("         ");
+                }
+                line.push(' ');
+                line.push_str(word);
+            }
+            writeln!(f, "{line}")?;
+        }
         writeln!(
             f,
             "  ridges (dihedral > {:.3} deg): {} edges, length {:.2}; {} networks, {} segments between {} junctions ({} away from the defects)",

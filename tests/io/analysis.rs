@@ -356,3 +356,56 @@ fn annealed_file_round_trip() {
     std::fs::write(&junk, b"not hdf5").unwrap();
     assert!(analyze_file(&junk, 0, false).is_err());
 }
+
+/// An icosahedron whose facet counts are not its 20 faces says, under the facets, what a
+/// user expecting 20 should read; one with exactly 20 and a sphere say nothing.
+#[test]
+fn facet_counts_other_than_twenty_get_a_note() {
+    let flat = Mesh::icosadeltahedron_flat(6, 0);
+    let r = analyze(&flat, &flat.positions, &[], &info());
+    assert_eq!((r.facet_count, r.large_facet_count), (20, 20));
+    assert_eq!(r.facet_note(), None);
+    assert!(!r.to_string().contains("note:"));
+    let round = Mesh::icosadeltahedron(6, 3);
+    let s = analyze(&round, &round.positions, &[], &info());
+    assert_eq!(s.shape_class, "sphere");
+    assert_eq!(s.facet_note(), None);
+
+    // runs/quickstart.toml cut to 2 000 sweeps: a sharp icosahedron whose creases also
+    // enclose tens of small regions (facet_count far from 20).
+    let _serial = SERIAL.hold();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("q.h5");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("runs/quickstart.toml");
+    crate::common::run_ok(&[
+        "run",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+        "--set",
+        "sampler.sweeps=2000",
+    ]);
+    let r = analyze_file(&out, 0, false).unwrap();
+    assert!(r.shape_class.ends_with("icosahedron"), "{}", r.shape_class);
+    assert!(r.facet_count > 30, "{}", r.facet_count);
+    let text = String::from_utf8(crate::common::run_ok(&["analyze", out.to_str().unwrap()]).stdout)
+        .unwrap();
+    // Wrapped to lines of at most 88 columns under its first word; read as one.
+    let lines: Vec<&str> = text.lines().collect();
+    let at = lines.iter().position(|l| l.starts_with("    note: ")).unwrap();
+    assert!(lines[at].len() <= 88 && lines[at + 1].starts_with("          "));
+    let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    let want = format!(
+        "note: an icosahedron has 20 faces: read large_facet_count ({}), not facet_count ({})",
+        r.large_facet_count, r.facet_count
+    );
+    assert!(text.contains(&want), "{text}");
+    assert!(
+        text.contains(&format!("corner_sharpness {:.2}", r.corner_sharpness)),
+        "{text}"
+    );
+    // The note sits under the facets line.
+    let facets = text.find(" facets (").unwrap();
+    assert!(text.find("note:").unwrap() > facets);
+}
