@@ -245,3 +245,70 @@ fn max_hours_stops_a_sweep_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
         assert_eq!(code, Some(2), "--max-hours {bad}: {err}");
     }
 }
+
+/// SIGUSR1 to `vesica sweep` with two points running at once: each writes a checkpoint
+/// (the driver takes one request per signal, so the sweep asks again until both have)
+/// and goes on, and one timestamped line says at which sweep each point is.
+#[test]
+fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
+    use std::io::{BufRead, BufReader};
+    let _g = CHILD.write().unwrap_or_else(|e| e.into_inner());
+    // Long points whose own checkpoints (every 10^6 sweeps, seconds away) come after the
+    // signal: the checkpoints seen are the signal's.
+    let (_d, file, out) = setup(
+        "base = \"base.toml\"\n[grid]\n\"material.fvk\" = [50.0, 800.0]\n[set]\n\
+         \"sampler.sweeps\" = 3000000\n\"output.checkpoint_every\" = 1000000\n",
+    );
+    let mut child = crate::common::vesica()
+        .args(["sweep", file.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .args(["--jobs", "2", "--threads", "2"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let points = [out.join("point_000.h5"), out.join("point_001.h5")];
+    let t = Instant::now();
+    while !points
+        .iter()
+        .all(|p| vesica::io::lock::holder(p).and_then(|h| h.pid).is_some())
+    {
+        assert!(t.elapsed().as_secs() < 30, "the points never started");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    for p in &points {
+        assert!(!crate::common::checkpoint_of(p).exists());
+    }
+    crate::common::signal(&child, "USR1");
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let line = loop {
+        let l = lines
+            .next()
+            .expect("no SIGUSR1 line before the end")
+            .unwrap();
+        if l.contains("SIGUSR1") {
+            break l;
+        }
+    };
+    // Both checkpoints are on disk, at the sweeps the line names.
+    for (i, p) in points.iter().enumerate() {
+        let cp = vesica::io::checkpoint::read(&crate::common::checkpoint_of(p)).unwrap();
+        // Before the first scheduled checkpoint: the signal's (without the sweep asking
+        // again, the second point would only show its scheduled one, at 10^6).
+        assert!(cp.done > 0 && cp.done < 1_000_000, "{}", cp.done);
+        assert!(
+            line.contains(&format!(
+                "point {i} (material.fvk={}) at sweep {} of 3000000",
+                ["50.0", "800.0"][i],
+                cp.done
+            )),
+            "{line}"
+        );
+    }
+    assert!(line.contains(" vesica sweep: SIGUSR1: checkpoint written, going on: "));
+    // It goes on; SIGTERM then stops it with exit 130.
+    assert!(child.try_wait().unwrap().is_none());
+    crate::common::signal(&child, "TERM");
+    for l in lines.map_while(Result::ok) {
+        eprintln!("{l}");
+    }
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+}
