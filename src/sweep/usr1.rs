@@ -61,7 +61,11 @@ pub(super) struct Guard<'a> {
 
 impl Drop for Guard<'_> {
     fn drop(&mut self) {
-        let mut p = self.running.points.lock().unwrap_or_else(|e| e.into_inner());
+        let mut p = self
+            .running
+            .points
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         p.retain(|e| e.index != self.index);
     }
 }
@@ -79,7 +83,13 @@ impl Running {
     }
 
     /// Point `index` starts: `checkpoint` is where it writes its checkpoint.
-    pub fn enter(&self, index: usize, label: String, checkpoint: PathBuf, sweeps: u64) -> Guard<'_> {
+    pub fn enter(
+        &self,
+        index: usize,
+        label: String,
+        checkpoint: PathBuf,
+        sweeps: u64,
+    ) -> Guard<'_> {
         let mut p = self.points.lock().unwrap_or_else(|e| e.into_inner());
         p.push(Entry {
             index,
@@ -157,10 +167,7 @@ impl Running {
             reporter.line(&if what.is_empty() {
                 "SIGUSR1: no point is running".to_string()
             } else {
-                format!(
-                    "SIGUSR1: checkpoint written, going on: {}",
-                    what.join("; ")
-                )
+                format!("SIGUSR1: checkpoint written, going on: {}", what.join("; "))
             });
         }
     }

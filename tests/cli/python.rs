@@ -228,7 +228,10 @@ fn quickstart_notebook_executes_copied_anywhere() {
         .output()
         .unwrap();
     let said = String::from_utf8_lossy(&o.stdout).into_owned();
-    assert!(said.starts_with("True no vesica binary: set VESICA="), "{said}");
+    assert!(
+        said.starts_with("True no vesica binary: set VESICA="),
+        "{said}"
+    );
 }
 
 /// This PATH without the directories that hold a `vesica`.

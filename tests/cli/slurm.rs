@@ -298,7 +298,10 @@ impl LocalSlurm {
         let have = |b: &str| {
             crate::common::command("bash")
                 .args(["-c", &format!("command -v {b}")])
-                .env("PATH", format!("{}:/usr/sbin:/sbin", std::env::var("PATH").unwrap()))
+                .env(
+                    "PATH",
+                    format!("{}:/usr/sbin:/sbin", std::env::var("PATH").unwrap()),
+                )
                 .output()
                 .is_ok_and(|o| o.status.success())
         };
@@ -343,7 +346,11 @@ impl LocalSlurm {
             .args([a.to_string(), b.to_string()])
             .output()
             .unwrap();
-        assert!(o.status.success(), "local SLURM did not start: {}", text(&o));
+        assert!(
+            o.status.success(),
+            "local SLURM did not start: {}",
+            text(&o)
+        );
         Some(s)
     }
 
@@ -490,10 +497,7 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
     let exe = bin.join("vesica");
     for l in [&t1, &t2, &log("0"), &log("3")] {
         assert!(l.contains("5:00 left: --max-hours 0.041667"), "{l}");
-        assert!(
-            l.contains(&format!("{} sweep", exe.display())),
-            "{l}"
-        );
+        assert!(l.contains(&format!("{} sweep", exe.display())), "{l}");
         assert!(l.contains("--threads 1"), "{l}");
     }
     assert!(t1.contains("interrupted with a checkpoint"), "{t1}");

@@ -393,7 +393,10 @@ fn facet_counts_other_than_twenty_get_a_note() {
         .unwrap();
     // Wrapped to lines of at most 88 columns under its first word; read as one.
     let lines: Vec<&str> = text.lines().collect();
-    let at = lines.iter().position(|l| l.starts_with("    note: ")).unwrap();
+    let at = lines
+        .iter()
+        .position(|l| l.starts_with("    note: "))
+        .unwrap();
     assert!(lines[at].len() <= 88 && lines[at + 1].starts_with("          "));
     let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
     let want = format!(
