@@ -253,8 +253,8 @@ fn max_hours_stops_a_sweep_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
 fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
     use std::io::{BufRead, BufReader};
     let _g = CHILD.write().unwrap_or_else(|e| e.into_inner());
-    // Long points whose own checkpoints (every 10^6 sweeps, seconds away) come after the
-    // signal: the checkpoints seen are the signal's.
+    // Long points whose scheduled checkpoints (every 10^6 sweeps, seconds away) come
+    // after the signal: the checkpoints seen after it are the signal's.
     let (_d, file, out) = setup(
         "base = \"base.toml\"\n[grid]\n\"material.fvk\" = [50.0, 800.0]\n[set]\n\
          \"sampler.sweeps\" = 3000000\n\"output.checkpoint_every\" = 1000000\n",
@@ -267,16 +267,22 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
         .unwrap();
     let points = [out.join("point_000.h5"), out.join("point_001.h5")];
     let t = Instant::now();
-    while !points
-        .iter()
-        .all(|p| vesica::io::lock::holder(p).and_then(|h| h.pid).is_some())
-    {
+    // Running, with the checkpoint a run writes as it starts.
+    while !points.iter().all(|p| {
+        vesica::io::lock::holder(p).and_then(|h| h.pid).is_some()
+            && vesica::io::checkpoint::read(&crate::common::checkpoint_of(p)).is_ok()
+    }) {
         assert!(t.elapsed().as_secs() < 30, "the points never started");
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
-    for p in &points {
-        assert!(!crate::common::checkpoint_of(p).exists());
-    }
+    let before: Vec<u64> = points
+        .iter()
+        .map(|p| {
+            vesica::io::checkpoint::read(&crate::common::checkpoint_of(p))
+                .unwrap()
+                .done
+        })
+        .collect();
     crate::common::signal(&child, "USR1");
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let line = loop {
@@ -288,19 +294,28 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
             break l;
         }
     };
-    // Both checkpoints are on disk, at the sweeps the line names.
+    // Both checkpoints are on disk, at the sweeps the line names or later: a point
+    // may take the request made again for the other and checkpoint twice.
     for (i, p) in points.iter().enumerate() {
         let cp = vesica::io::checkpoint::read(&crate::common::checkpoint_of(p)).unwrap();
-        // Before the first scheduled checkpoint: the signal's (without the sweep asking
-        // again, the second point would only show its scheduled one, at 10^6).
-        assert!(cp.done > 0 && cp.done < 1_000_000, "{}", cp.done);
+        let what = format!(
+            "point {i} (material.fvk={}) at sweep ",
+            ["50.0", "800.0"][i]
+        );
+        let at: u64 = line
+            .split(&what)
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no {what:?} in {line}"));
+        assert!(line.contains(&format!("{what}{at} of 3000000")), "{line}");
+        // After the checkpoint before the signal, before the first scheduled one (without
+        // the sweep asking again, the second point would only show that, at 10^6).
         assert!(
-            line.contains(&format!(
-                "point {i} (material.fvk={}) at sweep {} of 3000000",
-                ["50.0", "800.0"][i],
-                cp.done
-            )),
-            "{line}"
+            before[i] < at && at <= cp.done && cp.done < 1_000_000,
+            "point {i}: {} before, {at} in the line, {} on disk",
+            before[i],
+            cp.done
         );
     }
     assert!(line.contains(" vesica sweep: SIGUSR1: checkpoint written, going on: "));
