@@ -268,6 +268,9 @@ corpus! {
     hmc_steps_zero,
     hmc_dt_nan,
     hmc_target_acceptance_one,
+    step_adapt_with_tempering,
+    step_adapt_target_one,
+    step_adapt_every_zero,
     hmc_every_missing,
     hmc_adapt_without_burnin,
     // The quench.
