@@ -81,8 +81,9 @@ enum Command {
         /// A vesica output file.
         file: PathBuf,
         /// vtk (.vtp XML PolyData, the default; .vtu XML UnstructuredGrid; .vtk legacy; a
-        /// trajectory of .vtp/.vtu adds a .pvd), ply (with vertex colours) or xdmf (describes
-        /// the whole run, pointing into the HDF5 file).
+        /// trajectory of .vtp/.vtu adds a .pvd), ply (with vertex colours), xyz (extended
+        /// XYZ for ASE and OVITO; all frames in one file) or xdmf (describes the whole run,
+        /// pointing into the HDF5 file).
         #[arg(long, value_enum)]
         format: vesica::io::export::Format,
         /// Output file (its extension may be left out).
@@ -94,9 +95,16 @@ enum Command {
         /// A stored frame instead of the final state (negative counts from the end).
         #[arg(long, allow_hyphen_values = true)]
         frame: Option<i64>,
-        /// Every stored frame of the slot, as a numbered series.
+        /// Every stored frame of the slot, as a numbered series (xyz: all in one file).
         #[arg(long)]
         all_frames: bool,
+        /// How numbers are stored: binary (the default for .vtp, .vtu, .ply), base64
+        /// (.vtp/.vtu appended data as text) or ascii (the only one for .vtk and .xyz).
+        #[arg(long, value_enum)]
+        encoding: Option<vesica::io::export::Encoding>,
+        /// zlib-compress the arrays of a binary or base64 .vtp/.vtu.
+        #[arg(long)]
+        compress: bool,
         /// Overwrite existing files.
         #[arg(long)]
         force: bool,
@@ -386,8 +394,17 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             slot,
             frame,
             all_frames,
+            encoding,
+            compress,
             force,
-        } => commands::export(&file, format, &output, slot, frame, all_frames, force),
+        } => commands::export(
+            &file,
+            format,
+            &output,
+            (slot, frame, all_frames),
+            vesica::io::export::Options { encoding, compress },
+            force,
+        ),
         Command::Analyze {
             file,
             slot,

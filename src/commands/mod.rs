@@ -26,13 +26,13 @@ pub fn export(
     file: &Path,
     format: crate::io::export::Format,
     output: &Path,
-    slot: usize,
-    frame: Option<i64>,
-    all_frames: bool,
+    (slot, frame, all_frames): (usize, Option<i64>, bool),
+    opts: crate::io::export::Options,
     force: bool,
 ) -> Result<ExitCode, RunError> {
     crate::io::lock::refuse_if_held(file)?;
-    let written = crate::io::export::export(file, format, output, slot, frame, all_frames, force)?;
+    let written =
+        crate::io::export::export_with(file, format, output, slot, frame, all_frames, force, opts)?;
     for w in &written {
         println!("{}", w.display());
     }

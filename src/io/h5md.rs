@@ -1,8 +1,11 @@
-//! An H5MD 1.1 view of a run file (de Buyl, Colberg & Hoefling 2014), for MDAnalysis,
-//! ASE and other H5MD readers. Nothing is copied: the big arrays are HDF5 virtual
-//! datasets (HDF5 >= 1.10) mapping one slot of the existing /frames and /samples
-//! datasets, the step series are hard links, and the documented layout
-//! (docs/format.md) is left as it is. The view:
+//! An H5MD 1.1 view of a run file (de Buyl, Colberg & Hoefling 2014), for MDAnalysis
+//! and other H5MD readers, and the files beside the output that let MDAnalysis open
+//! every slot with its ordinary call. Nothing is copied: the big arrays are HDF5
+//! virtual datasets (HDF5 >= 1.10) mapping one slot of the existing /frames and
+//! /samples datasets with unlimited selections, so they grow with the run; the step
+//! series are hard links; the documented layout (docs/format.md) is left as it is. The
+//! view is made with the file's series (before the first frame, [`add_h5md_view`] from
+//! the writer) and made again at the finish:
 //!
 //! ```text
 //! /h5md                          version = [1, 1]
@@ -10,7 +13,7 @@
 //!   creator                      name = "vesica", version
 //! /particles/slot<K>             one group per temperature slot
 //!   box                          dimension = 3, boundary = ["none", "none", "none"]
-//!   position/value  (F, N, 3)    virtual: /frames/positions[:, K]
+//!   position/value  (F, N, 3)    virtual: /frames/positions[:, K] (grows with it)
 //!   position/step, position/time hard links to /frames/step (time = sweep)
 //!   species/value   (F, N)       virtual: /frames/types[:, K] (types can swap)
 //!   species/step, species/time   hard links to /frames/step
@@ -22,14 +25,28 @@
 //!                                attribute particles_group = reference to /particles/slot<K>
 //! ```
 //!
+//! Beside `OUT.h5` ([`write_companions`], at the file's creation):
+//!
+//! - `OUT.psf`: a topology MDAnalysis reads natively (PSF, NAMD flavour: space-separated
+//!   fields): one atom per vertex, name `D` for the twelve five-fold vertices and `V`
+//!   for the others, type `V`, residue `VES` 1, charge 0, mass 1; the bonds are the
+//!   mesh's edges. Types swap during a run, so they are per frame in `species`, not here.
+//! - `OUT.slot<K>.h5md`, one per slot: a small HDF5 file whose `/particles/trajectory`,
+//!   `/observables` and `/connectivity` are external links to the slot's groups of the
+//!   view in `OUT.h5` (by its file name, found beside the .h5md), and its own `/h5md`.
+//!   MDAnalysis reads the first group of `/particles` only, so each slot needs its file:
+//!   `mda.Universe("OUT.psf", "OUT.slot1.h5md", convert_units=False)`.
+//!
 //! The strings of /h5md are fixed-length ASCII, as H5MD asks. Lengths are in units of
 //! the rest length l0 and times in sweeps; no `unit` attributes are set (MDAnalysis:
-//! `convert_units=False`). The view describes the rows present when it is made:
-//! [`add_h5md_view`] replaces an existing view, so call it again after the file grew
-//! (the driver calls it when a run finishes).
+//! `convert_units=False`). A file written before the view grew (vesica <= 0.2.0) has a
+//! view with fixed extents, made at the end of the run; it reads the same way.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use hdf5::types::FixedAscii;
-use hdf5::{Group, Hyperslab, Location, ObjectReference1, Selection, SliceOrIndex};
+use hdf5::{Extent, Group, Hyperslab, Location, ObjectReference1, Selection, SliceOrIndex};
 
 /// The H5MD version written.
 pub const H5MD_VERSION: [i32; 2] = [1, 1];
@@ -65,7 +82,8 @@ fn attr_fixed(loc: &Location, name: &str, value: &str) -> hdf5::Result<()> {
 /// A virtual dataset `name` in `g` of shape `shape` mapping the dataset `src` (shape
 /// `src_shape`): with `pick = Some((axis, index))` the part where axis `axis` equals
 /// `index` (that axis dropped from `shape`), else the whole; along the other axes the
-/// first `shape` entries (so a view may be shorter than its source along axis 0).
+/// first `shape` entries. With `grow` axis 0 (never the picked one) is mapped without
+/// limit: the view has as many rows as its source, now and as the source grows.
 fn virtual_view<T: hdf5::H5Type>(
     g: &Group,
     name: &str,
@@ -73,6 +91,7 @@ fn virtual_view<T: hdf5::H5Type>(
     src_shape: &[usize],
     pick: Option<(usize, usize)>,
     shape: &[usize],
+    grow: bool,
 ) -> hdf5::Result<hdf5::Dataset> {
     let dropped = usize::from(pick.is_some());
     if shape.len() + dropped != src_shape.len() {
@@ -85,6 +104,10 @@ fn virtual_view<T: hdf5::H5Type>(
     for (i, &len) in src_shape.iter().enumerate() {
         match pick {
             Some((axis, index)) if axis == i => sel.push(SliceOrIndex::from(index..index + 1)),
+            _ if grow && i == 0 => {
+                sel.push(SliceOrIndex::from(0..));
+                j += 1;
+            }
             _ => {
                 if shape[j] > len {
                     return Err(err(format!("{src}: a view {shape:?} of {src_shape:?}")));
@@ -98,19 +121,42 @@ fn virtual_view<T: hdf5::H5Type>(
     let vds_sel = Selection::from(Hyperslab::from(
         shape
             .iter()
-            .map(|&d| SliceOrIndex::from(0..d))
+            .enumerate()
+            .map(|(i, &d)| {
+                if grow && i == 0 {
+                    SliceOrIndex::from(0..)
+                } else {
+                    SliceOrIndex::from(0..d)
+                }
+            })
             .collect::<Vec<_>>(),
     ));
+    let extents = |dims: &[usize]| -> Vec<Extent> {
+        dims.iter()
+            .enumerate()
+            .map(|(i, &d)| {
+                if grow && i == 0 {
+                    Extent::resizable(d)
+                } else {
+                    Extent::fixed(d)
+                }
+            })
+            .collect()
+    };
+    let src_extents: Vec<Extent> = src_shape
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| {
+            if grow && i == 0 {
+                Extent::resizable(d)
+            } else {
+                Extent::fixed(d)
+            }
+        })
+        .collect();
     g.new_dataset::<T>()
-        .shape(shape.to_vec())
-        .virtual_map(
-            ".",
-            src,
-            src_shape.to_vec(),
-            src_sel,
-            shape.to_vec(),
-            vds_sel,
-        )
+        .shape(extents(shape))
+        .virtual_map(".", src, src_extents, src_sel, extents(shape), vds_sel)
         .create(name)
 }
 
@@ -152,8 +198,6 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
         )));
     }
     let (r, n) = (pos[1], pos[2]);
-    // Rows complete in all three series (a file being written may differ by one).
-    let k = pos[0].min(typ[0]).min(fsteps[0]);
     let tri = shape("mesh/triangles")?;
     let edges = shape("mesh/edges")?;
     let ssteps = shape("samples/step")?;
@@ -173,26 +217,9 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             1 + order.iter().position(|o| o == t).unwrap_or(order.len())
         }
     });
-    let mut s = ssteps[0].min(temp[0]);
-    for t in &terms {
-        s = s.min(shape(&format!("samples/energy/{t}"))?[0]);
-    }
+    let _ = (&fsteps, &ssteps);
 
-    let h5md = file.create_group("h5md")?;
-    h5md.new_attr::<i32>()
-        .shape(2)
-        .create("version")?
-        .write(&H5MD_VERSION)?;
-    let who = author
-        .map(str::to_string)
-        .or_else(|| std::env::var("USER").ok())
-        .filter(|s| !s.is_empty())
-        .unwrap_or_else(|| "unknown".to_string());
-    let author_group = h5md.create_group("author")?;
-    attr_fixed(&author_group, "name", &who)?;
-    let creator = h5md.create_group("creator")?;
-    attr_fixed(&creator, "name", "vesica")?;
-    attr_fixed(&creator, "version", env!("CARGO_PKG_VERSION"))?;
+    write_h5md_group(file, author)?;
 
     let particles = file.create_group("particles")?;
     let observables = file.create_group("observables")?;
@@ -214,7 +241,8 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             "/frames/positions",
             &pos,
             Some((1, slot)),
-            &[k, n, 3],
+            &[pos[0], n, 3],
+            true,
         )?;
         let species = p.create_group("species")?;
         virtual_view::<u8>(
@@ -223,17 +251,12 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             "/frames/types",
             &typ,
             Some((1, slot)),
-            &[k, n],
+            &[typ[0], n],
+            true,
         )?;
         for g in [&position, &species] {
-            if k == fsteps[0] {
-                g.link_hard("/frames/step", "step")?;
-                g.link_hard("/frames/step", "time")?;
-            } else {
-                // Fewer complete frames than steps: a view of the first k steps.
-                virtual_view::<i64>(g, "step", "/frames/step", &fsteps, None, &[k])
-                    .and_then(|_| g.link_hard("step", "time"))?;
-            }
+            g.link_hard("/frames/step", "step")?;
+            g.link_hard("/frames/step", "time")?;
         }
 
         let o = observables.create_group(&name)?;
@@ -254,15 +277,12 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             if sh.len() != 2 || sh[1] != r {
                 return Err(err(format!("{path} has shape {sh:?}, expected (S, {r})")));
             }
-            // Every observable reads the same S rows (the shortest series).
+            // Each observable has as many rows as its series (they may differ by one
+            // row while a sample is appended).
             let g = o.create_group(&obs)?;
-            virtual_view::<f64>(&g, "value", &path, &sh, Some((1, slot)), &[s])
+            virtual_view::<f64>(&g, "value", &path, &sh, Some((1, slot)), &[sh[0]], true)
                 .map_err(|e| err(format!("{path}: {e}")))?;
-            if s == ssteps[0] {
-                g.link_hard("/samples/step", "step")?;
-            } else {
-                virtual_view::<i64>(&g, "step", "/samples/step", &ssteps, None, &[s])?;
-            }
+            g.link_hard("/samples/step", "step")?;
             g.link_hard("step", "time")?;
         }
 
@@ -272,11 +292,124 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             ("triangles", "/mesh/triangles", &tri),
             ("edges", "/mesh/edges", &edges),
         ] {
-            let d = virtual_view::<i32>(&c, what, src, sh, None, sh)?;
+            let d = virtual_view::<i32>(&c, what, src, sh, None, sh, false)?;
             d.new_attr::<ObjectReference1>()
                 .create("particles_group")?
                 .write_scalar(&reference)?;
         }
     }
     Ok(())
+}
+
+/// The /h5md group: version, author (None: `$USER`, else "unknown"), creator.
+fn write_h5md_group(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
+    let h5md = file.create_group("h5md")?;
+    h5md.new_attr::<i32>()
+        .shape(2)
+        .create("version")?
+        .write(&H5MD_VERSION)?;
+    let who = author
+        .map(str::to_string)
+        .or_else(|| std::env::var("USER").ok())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".to_string());
+    let author_group = h5md.create_group("author")?;
+    attr_fixed(&author_group, "name", &who)?;
+    let creator = h5md.create_group("creator")?;
+    attr_fixed(&creator, "name", "vesica")?;
+    attr_fixed(&creator, "version", env!("CARGO_PKG_VERSION"))?;
+
+    Ok(())
+}
+
+/// `OUT.psf` beside `OUT.h5`.
+pub fn psf_path(output: &Path) -> PathBuf {
+    output.with_extension("psf")
+}
+
+/// `OUT.slot<K>.h5md` beside `OUT.h5`.
+pub fn slot_view_path(output: &Path, slot: usize) -> PathBuf {
+    output.with_extension(format!("slot{slot}.h5md"))
+}
+
+/// The PSF topology of the mesh (module doc): NAMD flavour, 1-based indices.
+pub fn write_psf(w: &mut dyn Write, mesh: &crate::mesh::Mesh, origin: &str) -> std::io::Result<()> {
+    let n = mesh.n_vertices();
+    let mut defect = vec![false; n];
+    for &v in &mesh.defects {
+        defect[v as usize] = true;
+    }
+    writeln!(w, "PSF EXT NAMD")?;
+    writeln!(w)?;
+    writeln!(w, "{:>10} !NTITLE", 2)?;
+    writeln!(w, "* vesica mesh topology of {origin}")?;
+    writeln!(
+        w,
+        "* atoms: the vertices (name D: five-fold defect, V: other), bonds: the mesh edges"
+    )?;
+    writeln!(w)?;
+    writeln!(w, "{n:>10} !NATOM")?;
+    for (i, &d) in defect.iter().enumerate() {
+        let name = if d { "D" } else { "V" };
+        writeln!(w, "{:>10} VES 1 VES {name} V 0.0 1.0 0", i + 1)?;
+    }
+    writeln!(w)?;
+    writeln!(w, "{:>10} !NBOND: bonds", mesh.edges.len())?;
+    for row in mesh.edges.chunks(4) {
+        for e in row {
+            write!(w, "{:>10}{:>10}", e[0] + 1, e[1] + 1)?;
+        }
+        writeln!(w)?;
+    }
+    for section in ["NTHETA: angles", "NPHI: dihedrals", "NIMPHI: impropers"] {
+        writeln!(w)?;
+        writeln!(w, "{:>10} !{section}", 0)?;
+    }
+    writeln!(w)?;
+    Ok(())
+}
+
+/// Writes `OUT.psf` and `OUT.slot<K>.h5md` for every slot beside `output` (module
+/// doc), each atomically (a temporary beside it, renamed into place); returns them.
+pub fn write_companions(
+    output: &Path,
+    mesh: &crate::mesh::Mesh,
+    slots: usize,
+) -> Result<Vec<PathBuf>, String> {
+    let name = output
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .ok_or_else(|| format!("{}: not a file name", output.display()))?;
+    let mut written = Vec::new();
+    let psf = psf_path(output);
+    crate::io::atomic::write_atomically(&psf, |f| {
+        let mut w = std::io::BufWriter::new(f);
+        write_psf(&mut w, mesh, &name)?;
+        w.flush()
+    })
+    .map_err(|e| format!("{}: cannot write: {e}", psf.display()))?;
+    written.push(psf);
+    for slot in 0..slots {
+        let path = slot_view_path(output, slot);
+        let tmp = crate::io::atomic::TempFile::beside(&path);
+        let made = (|| -> hdf5::Result<()> {
+            let f = hdf5::File::create(tmp.path())?;
+            write_h5md_group(&f, None)?;
+            f.create_group("particles")?.link_external(
+                &name,
+                &format!("/particles/slot{slot}"),
+                "trajectory",
+            )?;
+            f.link_external(&name, &format!("/observables/slot{slot}"), "observables")?;
+            f.link_external(&name, &format!("/connectivity/slot{slot}"), "connectivity")?;
+            crate::io::h5::attr_str(&f, "vesica_file", &name)?;
+            crate::io::h5::attr(&f, "slot", slot as i64)?;
+            f.close()
+        })();
+        made.map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        tmp.persist(&path)
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
 }

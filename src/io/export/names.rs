@@ -44,6 +44,9 @@ pub(super) fn single_target(out: &Path, format: Format) -> Result<(PathBuf, Kind
         (Format::Vtk, Some("vtk")) => Ok((out.to_path_buf(), Kind::LegacyVtk)),
         (Format::Ply, None) => Ok((with_ext(out, "ply"), Kind::Ply)),
         (Format::Ply, Some("ply")) => Ok((out.to_path_buf(), Kind::Ply)),
+        (Format::Xyz, None) => Ok((with_ext(out, "xyz"), Kind::Xyz)),
+        (Format::Xyz, Some("xyz" | "extxyz")) => Ok((out.to_path_buf(), Kind::Xyz)),
+        (Format::Xyz, Some(_)) => Err(bad(out, "XYZ export: name the output NAME.xyz")),
         (Format::Vtk, Some(_)) => Err(bad(
             out,
             "VTK export: name the output NAME.vtp (XML PolyData), NAME.vtu (XML \
@@ -68,6 +71,7 @@ pub(super) fn series_stem(
         (Format::Vtk, Some("vtk")) => (out.with_extension(""), Kind::LegacyVtk),
         (Format::Ply, None) => (out.to_path_buf(), Kind::Ply),
         (Format::Ply, Some("ply")) => (out.with_extension(""), Kind::Ply),
+        (Format::Xyz, _) => unreachable!("all frames of XYZ go into one file"),
         (Format::Vtk, Some(_)) => {
             return Err(bad(
                 out,

@@ -4,9 +4,11 @@
 use std::io::{self, Write};
 use std::path::PathBuf;
 
-use super::ply::write_ply;
+use base64::Engine;
+
+use super::ply::{write_ply, write_ply_binary};
 use super::source::{Config, Source};
-use super::Kind;
+use super::{Encoding, Kind};
 
 /// One line for the file's comment: where the configuration came from.
 pub(super) fn origin_text(file: &str, slot: usize, what: &str, step: Option<i64>) -> String {
@@ -43,17 +45,241 @@ pub(super) fn distances(x: &[f64]) -> Vec<f64> {
 pub(super) fn write_config(
     w: &mut dyn Write,
     kind: Kind,
+    enc: Encoding,
+    compress: bool,
     src: &Source,
     c: &Config,
     origin: &str,
 ) -> io::Result<()> {
     let d = distances(&c.positions);
-    match kind {
-        Kind::Vtp => write_vtk_xml(w, src, c, &d, origin, false),
-        Kind::Vtu => write_vtk_xml(w, src, c, &d, origin, true),
-        Kind::LegacyVtk => write_legacy_vtk(w, src, c, &d, origin),
-        Kind::Ply => write_ply(w, src, c, &d, origin),
+    let binary = |unstructured| {
+        let base64 = enc == Encoding::Base64;
+        let packing = Packing { base64, compress };
+        (unstructured, packing)
+    };
+    match (kind, enc) {
+        (Kind::Vtp, Encoding::Ascii) => write_vtk_xml(w, src, c, &d, origin, false),
+        (Kind::Vtu, Encoding::Ascii) => write_vtk_xml(w, src, c, &d, origin, true),
+        (Kind::Vtp, _) => {
+            let (u, p) = binary(false);
+            write_vtk_xml_appended(w, src, c, &d, origin, u, p)
+        }
+        (Kind::Vtu, _) => {
+            let (u, p) = binary(true);
+            write_vtk_xml_appended(w, src, c, &d, origin, u, p)
+        }
+        (Kind::LegacyVtk, _) => write_legacy_vtk(w, src, c, &d, origin),
+        (Kind::Ply, Encoding::Ascii) => write_ply(w, src, c, &d, origin),
+        (Kind::Ply, _) => write_ply_binary(w, src, c, &d, origin),
+        (Kind::Xyz, _) => unreachable!("XYZ is written by export_xyz"),
     }
+}
+
+/// How the appended data of a binary VTK XML file are packed.
+#[derive(Clone, Copy)]
+pub(super) struct Packing {
+    /// base64 text instead of raw bytes.
+    base64: bool,
+    /// zlib blocks (`vtkZLibDataCompressor`).
+    compress: bool,
+}
+
+/// VTK's block size for compressed arrays (vtkDataCompressor's default).
+const ZLIB_BLOCK: usize = 32768;
+
+/// One array of the appended section: its header (UInt64 words) and payload, as VTK
+/// lays them out: uncompressed `[bytes]` + data; compressed `[blocks, block size, last
+/// block's size, compressed size of each block...]` + the compressed blocks.
+fn pack_array(data: &[u8], compress: bool) -> io::Result<(Vec<u8>, Vec<u8>)> {
+    let mut header = Vec::new();
+    let mut payload = Vec::new();
+    if !compress {
+        header.extend_from_slice(&(data.len() as u64).to_le_bytes());
+        payload.extend_from_slice(data);
+        return Ok((header, payload));
+    }
+    let blocks: Vec<&[u8]> = data.chunks(ZLIB_BLOCK).collect();
+    let last = blocks.last().map_or(0, |b| b.len());
+    let mut sizes = Vec::with_capacity(blocks.len());
+    for b in &blocks {
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+        z.write_all(b)?;
+        let out = z.finish()?;
+        sizes.push(out.len() as u64);
+        payload.extend_from_slice(&out);
+    }
+    for v in [blocks.len() as u64, ZLIB_BLOCK as u64, last as u64]
+        .into_iter()
+        .chain(sizes)
+    {
+        header.extend_from_slice(&v.to_le_bytes());
+    }
+    Ok((header, payload))
+}
+
+fn le_bytes<T: Copy, const K: usize>(values: &[T], f: impl Fn(T) -> [u8; K]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(values.len() * K);
+    for &v in values {
+        out.extend_from_slice(&f(v));
+    }
+    out
+}
+
+/// XML PolyData or UnstructuredGrid with every array in the appended section (raw
+/// bytes or base64, optionally zlib blocks): the same arrays, names and types as
+/// [`write_vtk_xml`].
+pub(super) fn write_vtk_xml_appended(
+    w: &mut dyn Write,
+    src: &Source,
+    c: &Config,
+    d: &[f64],
+    origin: &str,
+    unstructured: bool,
+    packing: Packing,
+) -> io::Result<()> {
+    let (n, f) = (c.types.len(), src.n_triangles());
+    let kind = if unstructured {
+        "UnstructuredGrid"
+    } else {
+        "PolyData"
+    };
+    let types: Vec<i32> = c.types.iter().map(|&t| i32::from(t)).collect();
+    let defect: Vec<i32> = src.defect.iter().map(|&t| i32::from(t)).collect();
+    let offsets: Vec<i32> = (1..=f).map(|i| (3 * i) as i32).collect();
+    // (section, name, VTK type, components, little-endian bytes)
+    let mut arrays: Vec<(&str, &str, &str, usize, Vec<u8>)> = vec![
+        (
+            "PointData",
+            "type",
+            "Int32",
+            1,
+            le_bytes(&types, i32::to_le_bytes),
+        ),
+        (
+            "PointData",
+            "defect",
+            "Int32",
+            1,
+            le_bytes(&defect, i32::to_le_bytes),
+        ),
+        (
+            "PointData",
+            "distance",
+            "Float64",
+            1,
+            le_bytes(d, f64::to_le_bytes),
+        ),
+        (
+            "Points",
+            "Points",
+            "Float64",
+            3,
+            le_bytes(&c.positions, f64::to_le_bytes),
+        ),
+        (
+            "Cells",
+            "connectivity",
+            "Int32",
+            1,
+            le_bytes(&src.triangles, i32::to_le_bytes),
+        ),
+        (
+            "Cells",
+            "offsets",
+            "Int32",
+            1,
+            le_bytes(&offsets, i32::to_le_bytes),
+        ),
+    ];
+    if unstructured {
+        arrays.push(("Cells", "types", "UInt8", 1, vec![VTK_TRIANGLE; f]));
+    }
+    // The appended section and each array's offset into it (bytes, or base64 characters).
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let mut appended: Vec<u8> = Vec::new();
+    let mut offset_of = Vec::with_capacity(arrays.len());
+    for a in &arrays {
+        offset_of.push(appended.len());
+        let (header, payload) = pack_array(&a.4, packing.compress)?;
+        if packing.base64 {
+            // Header and data encoded separately, as VTK writes them.
+            appended.extend_from_slice(b64.encode(&header).as_bytes());
+            appended.extend_from_slice(b64.encode(&payload).as_bytes());
+        } else {
+            appended.extend_from_slice(&header);
+            appended.extend_from_slice(&payload);
+        }
+    }
+    let compressor = if packing.compress {
+        " compressor=\"vtkZLibDataCompressor\""
+    } else {
+        ""
+    };
+    writeln!(w, "<?xml version=\"1.0\"?>")?;
+    writeln!(w, "<!-- {origin} -->")?;
+    writeln!(
+        w,
+        "<VTKFile type=\"{kind}\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\"{compressor}>"
+    )?;
+    writeln!(w, "  <{kind}>")?;
+    if let Some(step) = c.step {
+        writeln!(w, "    <FieldData>")?;
+        writeln!(
+            w,
+            "      <DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{step}</DataArray>"
+        )?;
+        writeln!(w, "    </FieldData>")?;
+    }
+    if unstructured {
+        writeln!(
+            w,
+            "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{f}\">"
+        )?;
+    } else {
+        writeln!(
+            w,
+            "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{f}\">"
+        )?;
+    }
+    let cells = if unstructured { "Cells" } else { "Polys" };
+    let mut open: Option<&str> = None;
+    for (a, off) in arrays.iter().zip(&offset_of) {
+        let section = if a.0 == "Cells" { cells } else { a.0 };
+        if open != Some(section) {
+            if let Some(s) = open {
+                writeln!(w, "      </{s}>")?;
+            }
+            if section == "PointData" {
+                writeln!(w, "      <PointData Scalars=\"type\">")?;
+            } else {
+                writeln!(w, "      <{section}>")?;
+            }
+            open = Some(section);
+        }
+        let comps = if a.3 > 1 {
+            format!(" NumberOfComponents=\"{}\"", a.3)
+        } else {
+            String::new()
+        };
+        writeln!(
+            w,
+            "        <DataArray type=\"{}\" Name=\"{}\"{comps} format=\"appended\" offset=\"{off}\"/>",
+            a.2, a.1
+        )?;
+    }
+    if let Some(s) = open {
+        writeln!(w, "      </{s}>")?;
+    }
+    writeln!(w, "    </Piece>")?;
+    writeln!(w, "  </{kind}>")?;
+    let encoding = if packing.base64 { "base64" } else { "raw" };
+    writeln!(w, "  <AppendedData encoding=\"{encoding}\">")?;
+    w.write_all(b"   _")?;
+    w.write_all(&appended)?;
+    writeln!(w)?;
+    writeln!(w, "  </AppendedData>")?;
+    writeln!(w, "</VTKFile>")?;
+    Ok(())
 }
 
 /// Numbers per line in the long one-component arrays.

@@ -211,6 +211,8 @@ impl FileState {
             frame_types: series::<u8>(&fr, "types", &[r, n], 1, lf)?,
         };
         drop((s, ge, ga, fr));
+        // The H5MD view over the series, growing with them from the first frame on.
+        crate::io::h5md::add_h5md_view(&file, None)?;
         if swmr {
             // Readers may now open the file with h5py's swmr=True; no new objects or
             // attributes until the file is reopened for the final records.

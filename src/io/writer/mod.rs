@@ -142,6 +142,8 @@ impl Writer {
                 .flush()
                 .map_err(|_| format!("{}: flushing the new output failed", path.display()))?;
             fault::kill_point("create:flushed");
+            // OUT.psf and OUT.slot<K>.h5md (MDAnalysis), pointing at OUT.h5 by name.
+            crate::io::h5md::write_companions(path, &info.mesh, info.slots)?;
             // A hard link never replaces: an output that appeared meanwhile stays.
             std::fs::hard_link(&staging, path).map_err(|e| {
                 format!(
@@ -193,6 +195,9 @@ impl Writer {
         attr_str(&file, "status", "running")?;
         crate::io::provenance::begin(&file, false)?;
         let state = FileState::new(file, path, info, Some((samples, frames)), swmr, space)?;
+        // A file made before they existed gets them now (the others the same again).
+        crate::io::h5md::write_companions(path, &info.mesh, info.slots)
+            .map_err(hdf5::Error::from)?;
         Ok(Self::spawn(state, path, false, info))
     }
 
