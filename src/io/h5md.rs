@@ -31,11 +31,13 @@
 //!   fields): one atom per vertex, name `D` for the twelve five-fold vertices and `V`
 //!   for the others, type `V`, residue `VES` 1, charge 0, mass 1; the bonds are the
 //!   mesh's edges. Types swap during a run, so they are per frame in `species`, not here.
-//! - `OUT.slot<K>.h5md`, one per slot: a small HDF5 file whose `/particles/trajectory`,
-//!   `/observables` and `/connectivity` are external links to the slot's groups of the
-//!   view in `OUT.h5` (by its file name, found beside the .h5md), and its own `/h5md`.
-//!   MDAnalysis reads the first group of `/particles` only, so each slot needs its file:
-//!   `mda.Universe("OUT.psf", "OUT.slot1.h5md", convert_units=False)`.
+//! - `OUT.slot<K>.h5md`, one per slot: a small HDF5 file whose `/particles/trajectory`
+//!   and `/connectivity` are external links to the slot's groups of the view in `OUT.h5`
+//!   (by its file name, found beside the .h5md), and its own `/h5md`. MDAnalysis reads
+//!   the first group of `/particles` only, so each slot needs its file:
+//!   `mda.Universe("OUT.psf", "OUT.slot1.h5md", convert_units=False)`. No
+//!   `/observables` there: MDAnalysis reads observable row i as frame i's, and vesica
+//!   samples energies more often than frames (they are in `OUT.h5`'s view).
 //!
 //! The strings of /h5md are fixed-length ASCII, as H5MD asks. Lengths are in units of
 //! the rest length l0 and times in sweeps; no `unit` attributes are set (MDAnalysis:
@@ -46,7 +48,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use hdf5::types::FixedAscii;
-use hdf5::{Extent, Group, Hyperslab, Location, ObjectReference1, Selection, SliceOrIndex};
+use hdf5::{Group, Hyperslab, Location, ObjectReference1, Selection, SliceOrIndex};
 
 /// The H5MD version written.
 pub const H5MD_VERSION: [i32; 2] = [1, 1];
@@ -82,8 +84,7 @@ fn attr_fixed(loc: &Location, name: &str, value: &str) -> hdf5::Result<()> {
 /// A virtual dataset `name` in `g` of shape `shape` mapping the dataset `src` (shape
 /// `src_shape`): with `pick = Some((axis, index))` the part where axis `axis` equals
 /// `index` (that axis dropped from `shape`), else the whole; along the other axes the
-/// first `shape` entries. With `grow` axis 0 (never the picked one) is mapped without
-/// limit: the view has as many rows as its source, now and as the source grows.
+/// first `shape` entries (so a view may be shorter than its source along axis 0).
 fn virtual_view<T: hdf5::H5Type>(
     g: &Group,
     name: &str,
@@ -91,7 +92,6 @@ fn virtual_view<T: hdf5::H5Type>(
     src_shape: &[usize],
     pick: Option<(usize, usize)>,
     shape: &[usize],
-    grow: bool,
 ) -> hdf5::Result<hdf5::Dataset> {
     let dropped = usize::from(pick.is_some());
     if shape.len() + dropped != src_shape.len() {
@@ -104,10 +104,6 @@ fn virtual_view<T: hdf5::H5Type>(
     for (i, &len) in src_shape.iter().enumerate() {
         match pick {
             Some((axis, index)) if axis == i => sel.push(SliceOrIndex::from(index..index + 1)),
-            _ if grow && i == 0 => {
-                sel.push(SliceOrIndex::from(0..));
-                j += 1;
-            }
             _ => {
                 if shape[j] > len {
                     return Err(err(format!("{src}: a view {shape:?} of {src_shape:?}")));
@@ -121,43 +117,161 @@ fn virtual_view<T: hdf5::H5Type>(
     let vds_sel = Selection::from(Hyperslab::from(
         shape
             .iter()
-            .enumerate()
-            .map(|(i, &d)| {
-                if grow && i == 0 {
-                    SliceOrIndex::from(0..)
-                } else {
-                    SliceOrIndex::from(0..d)
-                }
-            })
+            .map(|&d| SliceOrIndex::from(0..d))
             .collect::<Vec<_>>(),
     ));
-    let extents = |dims: &[usize]| -> Vec<Extent> {
-        dims.iter()
-            .enumerate()
-            .map(|(i, &d)| {
-                if grow && i == 0 {
-                    Extent::resizable(d)
-                } else {
-                    Extent::fixed(d)
-                }
-            })
-            .collect()
-    };
-    let src_extents: Vec<Extent> = src_shape
+    g.new_dataset::<T>()
+        .shape(shape.to_vec())
+        .virtual_map(
+            ".",
+            src,
+            src_shape.to_vec(),
+            src_sel,
+            shape.to_vec(),
+            vds_sel,
+        )
+        .create(name)
+}
+
+/// A virtual dataset `name` in `g` of type `T` mapping `src` (shape `src_shape`, axis 0
+/// growing) without limit along axis 0: with `slot` the part where axis 1 equals `slot`
+/// (that axis dropped), else the whole. The view has as many rows as its source, now
+/// and as the source grows.
+///
+/// Made with the C API: the crate's selections replace an unlimited count by the
+/// current extent. The selections are made over at least one row (HDF5 1.10 stores an
+/// unlimited selection over an empty extent as none), the view's own extent is the
+/// source's now.
+fn growing_view<T: hdf5::H5Type>(
+    g: &Group,
+    name: &str,
+    src: &str,
+    src_shape: &[usize],
+    slot: Option<usize>,
+) -> hdf5::Result<()> {
+    use hdf5_sys::h5d::H5Dclose;
+    use hdf5_sys::h5p::H5Pset_virtual;
+    use hdf5_sys::h5s::H5S_UNLIMITED;
+    use hdf5_sys::h5s::{H5S_seloper_t, H5Sclose, H5Screate_simple, H5Sselect_hyperslab};
+    type H = hdf5_sys::h5::hsize_t;
+    let dropped = usize::from(slot.is_some());
+    if src_shape.len() < 1 + dropped {
+        return Err(err(format!("{src}: shape {src_shape:?}")));
+    }
+    if let Some(k) = slot {
+        if k >= src_shape[1] {
+            return Err(err(format!("{src}: slot {k} of {src_shape:?}")));
+        }
+    }
+    // The view's dims: the source's without the picked axis.
+    let view: Vec<usize> = src_shape
         .iter()
         .enumerate()
-        .map(|(i, &d)| {
-            if grow && i == 0 {
-                Extent::resizable(d)
-            } else {
-                Extent::fixed(d)
-            }
+        .filter(|&(i, _)| !(slot.is_some() && i == 1))
+        .map(|(_, &d)| d)
+        .collect();
+    let dims = |d: &[usize], min0: usize| -> Vec<H> {
+        d.iter()
+            .enumerate()
+            .map(|(i, &x)| if i == 0 { x.max(min0) as H } else { x as H })
+            .collect()
+    };
+    let maxd = |d: &[usize]| -> Vec<H> {
+        d.iter()
+            .enumerate()
+            .map(|(i, &x)| if i == 0 { H5S_UNLIMITED } else { x as H })
+            .collect()
+    };
+    let (src_dims, src_max) = (dims(src_shape, 1), maxd(src_shape));
+    let src_start: Vec<H> = (0..src_shape.len())
+        .map(|i| if i == 1 { slot.unwrap_or(0) as H } else { 0 })
+        .collect();
+    let src_count: Vec<H> = (0..src_shape.len())
+        .map(|i| if i == 0 { H5S_UNLIMITED } else { 1 })
+        .collect();
+    let src_block: Vec<H> = src_shape
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| match (i, slot) {
+            (0, _) => 1,
+            (1, Some(_)) => 1,
+            _ => d as H,
         })
         .collect();
-    g.new_dataset::<T>()
-        .shape(extents(shape))
-        .virtual_map(".", src, src_extents, src_sel, extents(shape), vds_sel)
-        .create(name)
+    let (v_dims, v_sel_dims, v_max) = (dims(&view, 0), dims(&view, 1), maxd(&view));
+    let v_start: Vec<H> = vec![0; view.len()];
+    let v_count: Vec<H> = (0..view.len())
+        .map(|i| if i == 0 { H5S_UNLIMITED } else { 1 })
+        .collect();
+    let v_block: Vec<H> = view
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| if i == 0 { 1 } else { d as H })
+        .collect();
+    let dtype = hdf5::Datatype::from_type::<T>()?;
+    let dcpl = hdf5::plist::DatasetCreate::try_new()?;
+    let cname = std::ffi::CString::new(name).map_err(|e| err(e.to_string()))?;
+    let csrc = std::ffi::CString::new(src).map_err(|e| err(e.to_string()))?;
+    let dot = c".";
+    hdf5::sync::sync(|| {
+        // SAFETY: plain HDF5 C calls on ids made here (closed below) and on the live ids
+        // of `g`, `dtype` and `dcpl`, under the crate's global lock; every array passed
+        // has the rank given with it.
+        unsafe {
+            let src_space =
+                H5Screate_simple(src_dims.len() as i32, src_dims.as_ptr(), src_max.as_ptr());
+            let sel_space =
+                H5Screate_simple(v_sel_dims.len() as i32, v_sel_dims.as_ptr(), v_max.as_ptr());
+            let v_space = H5Screate_simple(v_dims.len() as i32, v_dims.as_ptr(), v_max.as_ptr());
+            let mut ok = src_space >= 0 && sel_space >= 0 && v_space >= 0;
+            ok = ok
+                && H5Sselect_hyperslab(
+                    src_space,
+                    H5S_seloper_t::H5S_SELECT_SET,
+                    src_start.as_ptr(),
+                    std::ptr::null(),
+                    src_count.as_ptr(),
+                    src_block.as_ptr(),
+                ) >= 0
+                && H5Sselect_hyperslab(
+                    sel_space,
+                    H5S_seloper_t::H5S_SELECT_SET,
+                    v_start.as_ptr(),
+                    std::ptr::null(),
+                    v_count.as_ptr(),
+                    v_block.as_ptr(),
+                ) >= 0
+                && H5Pset_virtual(dcpl.id(), sel_space, dot.as_ptr(), csrc.as_ptr(), src_space)
+                    >= 0;
+            let mut made = -1;
+            if ok {
+                made = hdf5_sys::h5d::H5Dcreate2(
+                    g.id(),
+                    cname.as_ptr(),
+                    dtype.id(),
+                    v_space,
+                    hdf5_sys::h5p::H5P_DEFAULT,
+                    dcpl.id(),
+                    hdf5_sys::h5p::H5P_DEFAULT,
+                );
+            }
+            if made >= 0 {
+                H5Dclose(made);
+            }
+            for sp in [src_space, sel_space, v_space] {
+                if sp >= 0 {
+                    H5Sclose(sp);
+                }
+            }
+            if made < 0 {
+                Err(err(format!(
+                    "{src}: cannot make the growing view {name} (HDF5 >= 1.10 is needed)"
+                )))
+            } else {
+                Ok(())
+            }
+        }
+    })
 }
 
 /// Adds (or replaces) the H5MD view of the vesica file `file`, open for writing (see
@@ -197,7 +311,7 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             "frames/positions {pos:?} and frames/types {typ:?} are not (K, R, N, 3) and (K, R, N)"
         )));
     }
-    let (r, n) = (pos[1], pos[2]);
+    let r = pos[1];
     let tri = shape("mesh/triangles")?;
     let edges = shape("mesh/edges")?;
     let ssteps = shape("samples/step")?;
@@ -235,25 +349,9 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             .create("boundary")?
             .write(&[none, none, none])?;
         let position = p.create_group("position")?;
-        virtual_view::<f64>(
-            &position,
-            "value",
-            "/frames/positions",
-            &pos,
-            Some((1, slot)),
-            &[pos[0], n, 3],
-            true,
-        )?;
+        growing_view::<f64>(&position, "value", "/frames/positions", &pos, Some(slot))?;
         let species = p.create_group("species")?;
-        virtual_view::<u8>(
-            &species,
-            "value",
-            "/frames/types",
-            &typ,
-            Some((1, slot)),
-            &[typ[0], n],
-            true,
-        )?;
+        growing_view::<u8>(&species, "value", "/frames/types", &typ, Some(slot))?;
         for g in [&position, &species] {
             g.link_hard("/frames/step", "step")?;
             g.link_hard("/frames/step", "time")?;
@@ -280,7 +378,7 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             // Each observable has as many rows as its series (they may differ by one
             // row while a sample is appended).
             let g = o.create_group(&obs)?;
-            virtual_view::<f64>(&g, "value", &path, &sh, Some((1, slot)), &[sh[0]], true)
+            growing_view::<f64>(&g, "value", &path, &sh, Some(slot))
                 .map_err(|e| err(format!("{path}: {e}")))?;
             g.link_hard("/samples/step", "step")?;
             g.link_hard("step", "time")?;
@@ -292,7 +390,7 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             ("triangles", "/mesh/triangles", &tri),
             ("edges", "/mesh/edges", &edges),
         ] {
-            let d = virtual_view::<i32>(&c, what, src, sh, None, sh, false)?;
+            let d = virtual_view::<i32>(&c, what, src, sh, None, sh)?;
             d.new_attr::<ObjectReference1>()
                 .create("particles_group")?
                 .write_scalar(&reference)?;
@@ -400,7 +498,6 @@ pub fn write_companions(
                 &format!("/particles/slot{slot}"),
                 "trajectory",
             )?;
-            f.link_external(&name, &format!("/observables/slot{slot}"), "observables")?;
             f.link_external(&name, &format!("/connectivity/slot{slot}"), "connectivity")?;
             crate::io::h5::attr_str(&f, "vesica_file", &name)?;
             crate::io::h5::attr(&f, "slot", slot as i64)?;
