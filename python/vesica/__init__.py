@@ -9,6 +9,7 @@
     mesh = run.mesh()                    # triangles, edges, defects, defect_flag
     run.exchange(), run.analysis(0), run.best(), run.population()   # None when absent
     run.snapshot(0, out="shape.png"); run.plot(out="run.png"); run.view(0)
+    vesica.to_gsd(run, "shape.gsd", slot=0, all_frames=True)   # HOOMD GSD (gsd package)
 
 The layout of the file is docs/format.md in the vesica repository; this package is
 described in docs/users.md. Errors a user can fix raise vesica.VesicaError.
@@ -16,7 +17,8 @@ described in docs/users.md. Errors a user can fix raise vesica.VesicaError.
 from ._h5 import Config, VesicaError, run_main
 from .run import Final, Frames, Mesh, Run, open
 from .view import NoViewer
+from .gsd import to_gsd
 
 __version__ = "0.2.0"  # the binary's (Cargo.toml); tests/cli/python.rs checks
 __all__ = ["open", "Run", "Frames", "Final", "Mesh", "Config", "VesicaError", "NoViewer",
-           "run_main", "__version__"]
+           "run_main", "to_gsd", "__version__"]
