@@ -28,7 +28,7 @@ pip_install() {
   python3 -m pip install -q "$@" 2>/dev/null || python3 -m pip install -q --break-system-packages "$@"
 }
 
-if ! python3 -c "import h5py, numpy, matplotlib, pandas, nbclient, nbformat, ipykernel, meshio, wheel" >/dev/null 2>&1; then
+if ! python3 -c "import h5py, numpy, matplotlib, pandas, nbclient, nbformat, ipykernel, meshio, wheel, ase, MDAnalysis, gsd" >/dev/null 2>&1; then
   echo "setup: installing the Python packages of scripts/requirements.txt"
   pip_install -r scripts/requirements.txt \
     || { [ "$(id -u)" = 0 ] && apt-get install -y -qq python3-h5py python3-numpy python3-matplotlib \

@@ -12,6 +12,7 @@ use crate::common::{run_scene, Serial};
 
 mod outside_readers;
 mod ply;
+mod readers;
 mod refusals;
 mod vtk;
 mod xdmf;
@@ -51,6 +52,28 @@ frame_every = 75
 /// (and keep locked) the files another test has open here: the tests of every file of
 /// this folder run one at a time.
 static SERIAL: Serial = Serial::new();
+
+/// `vesica::io::export::export` with `--encoding ascii` for VTK and PLY (the text these
+/// tests parse; binary is the default since, checked through meshio in `readers`).
+pub(super) fn export_ascii(
+    h5: &Path,
+    format: vesica::io::export::Format,
+    out: &Path,
+    slot: usize,
+    frame: Option<i64>,
+    all: bool,
+    force: bool,
+) -> Result<Vec<PathBuf>, vesica::error::InputError> {
+    use vesica::io::export::{export_with, Encoding, Format, Options};
+    let opts = match format {
+        Format::Vtk | Format::Ply => Options {
+            encoding: Some(Encoding::Ascii),
+            compress: false,
+        },
+        _ => Options::default(),
+    };
+    export_with(h5, format, out, slot, frame, all, force, opts)
+}
 
 /// Runs the scene through the CLI into `dir/run.h5`.
 fn make_run(dir: &Path) -> PathBuf {

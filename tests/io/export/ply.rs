@@ -3,9 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
+use super::export_ascii as export;
 use super::outside_readers::meshio_check;
 use super::*;
-use vesica::io::export::{export, Format};
+use vesica::io::export::Format;
 
 // ---------------------------------------------------------------------------------
 // A small PLY reader (ASCII 1.0)

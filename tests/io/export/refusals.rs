@@ -5,10 +5,11 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 
+use super::export_ascii as export;
 use super::ply::read_ply;
 use super::vtk::read_vtp;
 use super::*;
-use vesica::io::export::{export, Format};
+use vesica::io::export::Format;
 
 #[test]
 fn bad_files_and_bad_indices_are_one_line_refusals_that_write_nothing() {
