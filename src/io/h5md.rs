@@ -430,7 +430,8 @@ pub fn slot_view_path(output: &Path, slot: usize) -> PathBuf {
     output.with_extension(format!("slot{slot}.h5md"))
 }
 
-/// The PSF topology of the mesh (module doc): NAMD flavour, 1-based indices.
+/// The PSF topology of the mesh (module doc): NAMD flavour (fields separated by single
+/// spaces, about 68 bytes a vertex), 1-based indices.
 pub fn write_psf(w: &mut dyn Write, mesh: &crate::mesh::Mesh, origin: &str) -> std::io::Result<()> {
     let n = mesh.n_vertices();
     let mut defect = vec![false; n];
@@ -449,13 +450,13 @@ pub fn write_psf(w: &mut dyn Write, mesh: &crate::mesh::Mesh, origin: &str) -> s
     writeln!(w, "{n:>10} !NATOM")?;
     for (i, &d) in defect.iter().enumerate() {
         let name = if d { "D" } else { "V" };
-        writeln!(w, "{:>10} VES 1 VES {name} V 0.0 1.0 0", i + 1)?;
+        writeln!(w, "{} VES 1 VES {name} V 0 1 0", i + 1)?;
     }
     writeln!(w)?;
     writeln!(w, "{:>10} !NBOND: bonds", mesh.edges.len())?;
     for row in mesh.edges.chunks(4) {
         for e in row {
-            write!(w, "{:>10}{:>10}", e[0] + 1, e[1] + 1)?;
+            write!(w, " {} {}", e[0] + 1, e[1] + 1)?;
         }
         writeln!(w)?;
     }
