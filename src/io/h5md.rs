@@ -469,7 +469,8 @@ pub fn write_psf(w: &mut dyn Write, mesh: &crate::mesh::Mesh, origin: &str) -> s
 }
 
 /// Writes `OUT.psf` and `OUT.slot<K>.h5md` for every slot beside `output` (module
-/// doc), each atomically (a temporary beside it, renamed into place); returns them.
+/// doc), each atomically (its fixed temporary `NAME.tmp`, renamed into place); returns
+/// them. Called with the output's lock held (the writer, at creation and on resume).
 pub fn write_companions(
     output: &Path,
     mesh: &crate::mesh::Mesh,
@@ -481,7 +482,9 @@ pub fn write_companions(
         .ok_or_else(|| format!("{}: not a file name", output.display()))?;
     let mut written = Vec::new();
     let psf = psf_path(output);
-    crate::io::atomic::write_atomically(&psf, |f| {
+    // Fixed temporary names: a killed writer's leftover is truncated and renamed by the
+    // next one (a resume writes these files again), never left beside the output.
+    crate::io::atomic::write_atomically_fixed(&psf, |f| {
         let mut w = std::io::BufWriter::new(f);
         write_psf(&mut w, mesh, &name)?;
         w.flush()
@@ -490,7 +493,7 @@ pub fn write_companions(
     written.push(psf);
     for slot in 0..slots {
         let path = slot_view_path(output, slot);
-        let tmp = crate::io::atomic::TempFile::beside(&path);
+        let tmp = crate::io::atomic::TempFile::fixed_beside(&path);
         let made = (|| -> hdf5::Result<()> {
             let f = hdf5::File::create(tmp.path())?;
             write_h5md_group(&f, None)?;

@@ -159,7 +159,7 @@ fn argument_errors_name_what_is_missing_or_wrong_in_one_line() {
         ),
         (
             vec!["export", "s.h5", "--format", "vtx", "-o", "a"],
-            vec!["'vtx'", "possible values: vtk, ply, xdmf"],
+            vec!["'vtx'", "possible values: vtk, ply, xyz, xdmf"],
         ),
         (
             vec!["analyze", "f.h5", "--no-wrte"],

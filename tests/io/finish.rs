@@ -187,11 +187,15 @@ fn a_kill_at_each_step_of_the_finish_is_finished_by_resume() {
         let ref_dir = root.path().join(format!("{name}-ref"));
         std::fs::create_dir(&ref_dir).unwrap();
         reference(&ref_dir, &scene);
-        let want: Vec<&str> = if keeps {
-            vec!["out.h5", "out.h5.checkpoint", "out.xdmf"]
-        } else {
-            vec!["out.h5", "out.xdmf"]
-        };
+        // (out.psf and out.slot<K>.h5md: the topology and views for MDAnalysis.)
+        let mut want: Vec<String> = vec!["out.h5".into()];
+        if keeps {
+            want.push("out.h5.checkpoint".into());
+        }
+        want.push("out.psf".into());
+        let slots = if keeps { 3 } else { 1 };
+        want.extend((0..slots).map(|k| format!("out.slot{k}.h5md")));
+        want.push("out.xdmf".into());
         assert_eq!(
             names(&ref_dir),
             want,
@@ -257,8 +261,12 @@ fn sweep_points_are_finished_by_the_same_stage() {
         names(&dir),
         [
             "point_000.h5",
+            "point_000.psf",
+            "point_000.slot0.h5md",
             "point_000.xdmf",
             "point_001.h5",
+            "point_001.psf",
+            "point_001.slot0.h5md",
             "point_001.xdmf",
             "summary.csv",
             "summary.h5"

@@ -207,8 +207,17 @@ fn a_task_index_runs_one_point_and_the_last_task_writes_the_summary() {
         v.sort();
         v
     };
-    // A point's file and its XDMF description, like `vesica run`'s (one finish stage).
-    assert_eq!(names(&out), ["point_002.h5", "point_002.xdmf"]);
+    // A point's file, its XDMF description and the MDAnalysis topology and view, like
+    // `vesica run`'s (one finish stage, one writer).
+    assert_eq!(
+        names(&out),
+        [
+            "point_002.h5",
+            "point_002.psf",
+            "point_002.slot0.h5md",
+            "point_002.xdmf"
+        ]
+    );
     assert_eq!(rep.points[2].action, Action::Ran);
     assert_eq!(rep.count(Action::NotMine), 3);
     assert_eq!(rep.points[0].status, "missing");
