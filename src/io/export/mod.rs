@@ -150,10 +150,11 @@ impl Kind {
             _ => "a .vtp / .vtu",
         };
         match e {
-            Encoding::Ascii if opts.compress => Err(format!(
+            Encoding::Ascii if opts.compress => Err(
                 "--compress applies to binary or base64 .vtp / .vtu files, not to ASCII \
                  (drop --compress or choose --encoding binary|base64)"
-            )),
+                    .to_string(),
+            ),
             _ if opts.compress && !xml => Err(format!(
                 "--compress applies to .vtp / .vtu only, not to {name}"
             )),
