@@ -75,7 +75,7 @@ enum Command {
         /// A complete vesica output file.
         file: PathBuf,
     },
-    /// Write a configuration (or a whole trajectory) for ParaView, MeshLab or Blender.
+    /// Write a configuration (or a whole trajectory) for ParaView, MeshLab, Blender, ASE or OVITO.
     #[command(after_help = EXPORT_EXAMPLES)]
     Export {
         /// A vesica output file.
