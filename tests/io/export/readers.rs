@@ -101,3 +101,114 @@ fn outside_readers_read_every_export_as_stored() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The H5MD view grows with the run (no Python needed): after a kill part-way it has as
+/// many rows as /frames and /samples, and its values are theirs; a resume finishes the
+/// run and the view has every row, and OUT.psf names every vertex and edge.
+#[test]
+fn the_h5md_view_grows_with_the_run_and_survives_a_kill() {
+    let _serial = SERIAL.hold();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = write_scene(d, "s.toml", SCENE);
+    let out = d.join("g.h5");
+    let o = vesica()
+        .args(["run", s(&scene), "-o", s(&out), "-q"])
+        .env("VESICA_KILL_AT", "flush#6")
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "not killed");
+    let rows = |f: &hdf5::File, name: &str| f.dataset(name).unwrap().shape()[0];
+    let killed_frames;
+    {
+        let f = hdf5::File::open(&out).unwrap();
+        killed_frames = rows(&f, "frames/positions");
+        assert!(
+            killed_frames >= 1 && killed_frames < 5,
+            "{killed_frames} frames"
+        );
+        for k in 0..2 {
+            let v = f
+                .dataset(&format!("particles/slot{k}/position/value"))
+                .unwrap();
+            assert_eq!(v.shape()[0], killed_frames, "slot {k}: the view's rows");
+            let x: Vec<f64> = v.read_raw().unwrap();
+            let all: Vec<f64> = f.dataset("frames/positions").unwrap().read_raw().unwrap();
+            let n = v.shape()[1];
+            for fr in 0..killed_frames {
+                let want = &all[(fr * 2 + k) * n * 3..(fr * 2 + k + 1) * n * 3];
+                assert!(
+                    x[fr * n * 3..(fr + 1) * n * 3] == *want,
+                    "slot {k} frame {fr}"
+                );
+            }
+            let e = f
+                .dataset(&format!("observables/slot{k}/total/value"))
+                .unwrap();
+            assert_eq!(e.shape()[0], rows(&f, "samples/energy/total"));
+        }
+    }
+    let o = vesica().args(["resume", s(&out), "-q"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = hdf5::File::open(&out).unwrap();
+    assert_eq!(rows(&f, "frames/positions"), 5);
+    assert_eq!(rows(&f, "particles/slot1/position/value"), 5);
+    assert_eq!(rows(&f, "particles/slot1/species/value"), 5);
+    let n = f.dataset("mesh/initial_positions").unwrap().shape()[0];
+    let e = f.dataset("mesh/edges").unwrap().shape()[0];
+    let psf = std::fs::read_to_string(d.join("g.psf")).unwrap();
+    assert!(psf.starts_with("PSF"), "{}", &psf[..20]);
+    assert!(psf.contains(&format!("\n{n:>10} !NATOM\n")));
+    assert!(psf.contains(&format!("\n{e:>10} !NBOND: bonds\n")));
+    assert_eq!(psf.lines().filter(|l| l.contains(" VES 1 VES ")).count(), n);
+    for k in 0..2 {
+        assert!(d.join(format!("g.slot{k}.h5md")).is_file());
+    }
+}
+
+/// --encoding / --compress where they do not apply: exit 2, one line, nothing written.
+#[test]
+fn encodings_a_format_cannot_have_are_refused_and_write_nothing() {
+    let _serial = SERIAL.hold();
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let h5 = make_run(d);
+    for (out, args, needle) in [
+        (
+            "a.xyz",
+            vec!["--format", "xyz", "--encoding", "binary"],
+            "text only",
+        ),
+        ("a.ply", vec!["--format", "ply", "--compress"], "--compress"),
+        (
+            "a.ply",
+            vec!["--format", "ply", "--encoding", "base64"],
+            "base64",
+        ),
+        (
+            "a.vtk",
+            vec!["--format", "vtk", "--encoding", "binary"],
+            "text only",
+        ),
+        (
+            "a.vtu",
+            vec!["--format", "vtk", "--encoding", "ascii", "--compress"],
+            "--compress",
+        ),
+        ("a.xdmf", vec!["--format", "xdmf", "--compress"], "XDMF"),
+    ] {
+        let o = vesica()
+            .args(["export", s(&h5), "-o", s(&d.join(out))])
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(
+            err.contains(needle),
+            "{args:?}: {needle:?} missing in {err}"
+        );
+        assert!(!d.join(out).exists(), "{args:?} wrote {out}");
+    }
+}
