@@ -123,10 +123,7 @@ fn the_h5md_view_grows_with_the_run_and_survives_a_kill() {
     {
         let f = hdf5::File::open(&out).unwrap();
         killed_frames = rows(&f, "frames/positions");
-        assert!(
-            killed_frames >= 1 && killed_frames < 5,
-            "{killed_frames} frames"
-        );
+        assert!((1..5).contains(&killed_frames), "{killed_frames} frames");
         for k in 0..2 {
             let v = f
                 .dataset(&format!("particles/slot{k}/position/value"))
