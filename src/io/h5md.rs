@@ -1,8 +1,11 @@
-//! An H5MD 1.1 view of a run file (de Buyl, Colberg & Hoefling 2014), for MDAnalysis,
-//! ASE and other H5MD readers. Nothing is copied: the big arrays are HDF5 virtual
-//! datasets (HDF5 >= 1.10) mapping one slot of the existing /frames and /samples
-//! datasets, the step series are hard links, and the documented layout
-//! (docs/format.md) is left as it is. The view:
+//! An H5MD 1.1 view of a run file (de Buyl, Colberg & Hoefling 2014), for MDAnalysis
+//! and other H5MD readers, and the files beside the output that let MDAnalysis open
+//! every slot with its ordinary call. Nothing is copied: the big arrays are HDF5
+//! virtual datasets (HDF5 >= 1.10) mapping one slot of the existing /frames and
+//! /samples datasets with unlimited selections, so they grow with the run; the step
+//! series are hard links; the documented layout (docs/format.md) is left as it is. The
+//! view is made with the file's series (before the first frame, [`add_h5md_view`] from
+//! the writer) and made again at the finish:
 //!
 //! ```text
 //! /h5md                          version = [1, 1]
@@ -10,7 +13,7 @@
 //!   creator                      name = "vesica", version
 //! /particles/slot<K>             one group per temperature slot
 //!   box                          dimension = 3, boundary = ["none", "none", "none"]
-//!   position/value  (F, N, 3)    virtual: /frames/positions[:, K]
+//!   position/value  (F, N, 3)    virtual: /frames/positions[:, K] (grows with it)
 //!   position/step, position/time hard links to /frames/step (time = sweep)
 //!   species/value   (F, N)       virtual: /frames/types[:, K] (types can swap)
 //!   species/step, species/time   hard links to /frames/step
@@ -22,11 +25,27 @@
 //!                                attribute particles_group = reference to /particles/slot<K>
 //! ```
 //!
+//! Beside `OUT.h5` ([`write_companions`], at the file's creation):
+//!
+//! - `OUT.psf`: a topology MDAnalysis reads natively (PSF, NAMD flavour: space-separated
+//!   fields): one atom per vertex, name `D` for the twelve five-fold vertices and `V`
+//!   for the others, type `V`, residue `VES` 1, charge 0, mass 1; the bonds are the
+//!   mesh's edges. Types swap during a run, so they are per frame in `species`, not here.
+//! - `OUT.slot<K>.h5md`, one per slot: a small HDF5 file whose `/particles/trajectory`
+//!   and `/connectivity` are external links to the slot's groups of the view in `OUT.h5`
+//!   (by its file name, found beside the .h5md), and its own `/h5md`. MDAnalysis reads
+//!   the first group of `/particles` only, so each slot needs its file:
+//!   `mda.Universe("OUT.psf", "OUT.slot1.h5md", convert_units=False)`. No
+//!   `/observables` there: MDAnalysis reads observable row i as frame i's, and vesica
+//!   samples energies more often than frames (they are in `OUT.h5`'s view).
+//!
 //! The strings of /h5md are fixed-length ASCII, as H5MD asks. Lengths are in units of
 //! the rest length l0 and times in sweeps; no `unit` attributes are set (MDAnalysis:
-//! `convert_units=False`). The view describes the rows present when it is made:
-//! [`add_h5md_view`] replaces an existing view, so call it again after the file grew
-//! (the driver calls it when a run finishes).
+//! `convert_units=False`). A file written before the view grew (vesica <= 0.2.0) has a
+//! view with fixed extents, made at the end of the run; it reads the same way.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use hdf5::types::FixedAscii;
 use hdf5::{Group, Hyperslab, Location, ObjectReference1, Selection, SliceOrIndex};
@@ -114,6 +133,147 @@ fn virtual_view<T: hdf5::H5Type>(
         .create(name)
 }
 
+/// A virtual dataset `name` in `g` of type `T` mapping `src` (shape `src_shape`, axis 0
+/// growing) without limit along axis 0: with `slot` the part where axis 1 equals `slot`
+/// (that axis dropped), else the whole. The view has as many rows as its source, now
+/// and as the source grows.
+///
+/// Made with the C API: the crate's selections replace an unlimited count by the
+/// current extent. The selections are made over at least one row (HDF5 1.10 stores an
+/// unlimited selection over an empty extent as none), the view's own extent is the
+/// source's now.
+fn growing_view<T: hdf5::H5Type>(
+    g: &Group,
+    name: &str,
+    src: &str,
+    src_shape: &[usize],
+    slot: Option<usize>,
+) -> hdf5::Result<()> {
+    use hdf5_sys::h5d::H5Dclose;
+    use hdf5_sys::h5p::H5Pset_virtual;
+    use hdf5_sys::h5s::H5S_UNLIMITED;
+    use hdf5_sys::h5s::{H5S_seloper_t, H5Sclose, H5Screate_simple, H5Sselect_hyperslab};
+    type H = hdf5_sys::h5::hsize_t;
+    let dropped = usize::from(slot.is_some());
+    if src_shape.len() < 1 + dropped {
+        return Err(err(format!("{src}: shape {src_shape:?}")));
+    }
+    if let Some(k) = slot {
+        if k >= src_shape[1] {
+            return Err(err(format!("{src}: slot {k} of {src_shape:?}")));
+        }
+    }
+    // The view's dims: the source's without the picked axis.
+    let view: Vec<usize> = src_shape
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| !(slot.is_some() && i == 1))
+        .map(|(_, &d)| d)
+        .collect();
+    let dims = |d: &[usize], min0: usize| -> Vec<H> {
+        d.iter()
+            .enumerate()
+            .map(|(i, &x)| if i == 0 { x.max(min0) as H } else { x as H })
+            .collect()
+    };
+    let maxd = |d: &[usize]| -> Vec<H> {
+        d.iter()
+            .enumerate()
+            .map(|(i, &x)| if i == 0 { H5S_UNLIMITED } else { x as H })
+            .collect()
+    };
+    let (src_dims, src_max) = (dims(src_shape, 1), maxd(src_shape));
+    let src_start: Vec<H> = (0..src_shape.len())
+        .map(|i| if i == 1 { slot.unwrap_or(0) as H } else { 0 })
+        .collect();
+    let src_count: Vec<H> = (0..src_shape.len())
+        .map(|i| if i == 0 { H5S_UNLIMITED } else { 1 })
+        .collect();
+    let src_block: Vec<H> = src_shape
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| match (i, slot) {
+            (0, _) => 1,
+            (1, Some(_)) => 1,
+            _ => d as H,
+        })
+        .collect();
+    let (v_dims, v_sel_dims, v_max) = (dims(&view, 0), dims(&view, 1), maxd(&view));
+    let v_start: Vec<H> = vec![0; view.len()];
+    let v_count: Vec<H> = (0..view.len())
+        .map(|i| if i == 0 { H5S_UNLIMITED } else { 1 })
+        .collect();
+    let v_block: Vec<H> = view
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| if i == 0 { 1 } else { d as H })
+        .collect();
+    let dtype = hdf5::Datatype::from_type::<T>()?;
+    let dcpl = hdf5::plist::DatasetCreate::try_new()?;
+    let cname = std::ffi::CString::new(name).map_err(|e| err(e.to_string()))?;
+    let csrc = std::ffi::CString::new(src).map_err(|e| err(e.to_string()))?;
+    let dot = c".";
+    hdf5::sync::sync(|| {
+        // SAFETY: plain HDF5 C calls on ids made here (closed below) and on the live ids
+        // of `g`, `dtype` and `dcpl`, under the crate's global lock; every array passed
+        // has the rank given with it.
+        unsafe {
+            let src_space =
+                H5Screate_simple(src_dims.len() as i32, src_dims.as_ptr(), src_max.as_ptr());
+            let sel_space =
+                H5Screate_simple(v_sel_dims.len() as i32, v_sel_dims.as_ptr(), v_max.as_ptr());
+            let v_space = H5Screate_simple(v_dims.len() as i32, v_dims.as_ptr(), v_max.as_ptr());
+            let mut ok = src_space >= 0 && sel_space >= 0 && v_space >= 0;
+            ok = ok
+                && H5Sselect_hyperslab(
+                    src_space,
+                    H5S_seloper_t::H5S_SELECT_SET,
+                    src_start.as_ptr(),
+                    std::ptr::null(),
+                    src_count.as_ptr(),
+                    src_block.as_ptr(),
+                ) >= 0
+                && H5Sselect_hyperslab(
+                    sel_space,
+                    H5S_seloper_t::H5S_SELECT_SET,
+                    v_start.as_ptr(),
+                    std::ptr::null(),
+                    v_count.as_ptr(),
+                    v_block.as_ptr(),
+                ) >= 0
+                && H5Pset_virtual(dcpl.id(), sel_space, dot.as_ptr(), csrc.as_ptr(), src_space)
+                    >= 0;
+            let mut made = -1;
+            if ok {
+                made = hdf5_sys::h5d::H5Dcreate2(
+                    g.id(),
+                    cname.as_ptr(),
+                    dtype.id(),
+                    v_space,
+                    hdf5_sys::h5p::H5P_DEFAULT,
+                    dcpl.id(),
+                    hdf5_sys::h5p::H5P_DEFAULT,
+                );
+            }
+            if made >= 0 {
+                H5Dclose(made);
+            }
+            for sp in [src_space, sel_space, v_space] {
+                if sp >= 0 {
+                    H5Sclose(sp);
+                }
+            }
+            if made < 0 {
+                Err(err(format!(
+                    "{src}: cannot make the growing view {name} (HDF5 >= 1.10 is needed)"
+                )))
+            } else {
+                Ok(())
+            }
+        }
+    })
+}
+
 /// Adds (or replaces) the H5MD view of the vesica file `file`, open for writing (see
 /// the module doc). `author` is the H5MD author name (None: `$USER`, else "unknown").
 /// Fails, leaving no partial view, if the file lacks /frames, /samples or /mesh.
@@ -151,9 +311,7 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             "frames/positions {pos:?} and frames/types {typ:?} are not (K, R, N, 3) and (K, R, N)"
         )));
     }
-    let (r, n) = (pos[1], pos[2]);
-    // Rows complete in all three series (a file being written may differ by one).
-    let k = pos[0].min(typ[0]).min(fsteps[0]);
+    let r = pos[1];
     let tri = shape("mesh/triangles")?;
     let edges = shape("mesh/edges")?;
     let ssteps = shape("samples/step")?;
@@ -173,26 +331,9 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             1 + order.iter().position(|o| o == t).unwrap_or(order.len())
         }
     });
-    let mut s = ssteps[0].min(temp[0]);
-    for t in &terms {
-        s = s.min(shape(&format!("samples/energy/{t}"))?[0]);
-    }
+    let _ = (&fsteps, &ssteps);
 
-    let h5md = file.create_group("h5md")?;
-    h5md.new_attr::<i32>()
-        .shape(2)
-        .create("version")?
-        .write(&H5MD_VERSION)?;
-    let who = author
-        .map(str::to_string)
-        .or_else(|| std::env::var("USER").ok())
-        .filter(|s| !s.is_empty())
-        .unwrap_or_else(|| "unknown".to_string());
-    let author_group = h5md.create_group("author")?;
-    attr_fixed(&author_group, "name", &who)?;
-    let creator = h5md.create_group("creator")?;
-    attr_fixed(&creator, "name", "vesica")?;
-    attr_fixed(&creator, "version", env!("CARGO_PKG_VERSION"))?;
+    write_h5md_group(file, author)?;
 
     let particles = file.create_group("particles")?;
     let observables = file.create_group("observables")?;
@@ -208,32 +349,12 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             .create("boundary")?
             .write(&[none, none, none])?;
         let position = p.create_group("position")?;
-        virtual_view::<f64>(
-            &position,
-            "value",
-            "/frames/positions",
-            &pos,
-            Some((1, slot)),
-            &[k, n, 3],
-        )?;
+        growing_view::<f64>(&position, "value", "/frames/positions", &pos, Some(slot))?;
         let species = p.create_group("species")?;
-        virtual_view::<u8>(
-            &species,
-            "value",
-            "/frames/types",
-            &typ,
-            Some((1, slot)),
-            &[k, n],
-        )?;
+        growing_view::<u8>(&species, "value", "/frames/types", &typ, Some(slot))?;
         for g in [&position, &species] {
-            if k == fsteps[0] {
-                g.link_hard("/frames/step", "step")?;
-                g.link_hard("/frames/step", "time")?;
-            } else {
-                // Fewer complete frames than steps: a view of the first k steps.
-                virtual_view::<i64>(g, "step", "/frames/step", &fsteps, None, &[k])
-                    .and_then(|_| g.link_hard("step", "time"))?;
-            }
+            g.link_hard("/frames/step", "step")?;
+            g.link_hard("/frames/step", "time")?;
         }
 
         let o = observables.create_group(&name)?;
@@ -254,15 +375,12 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
             if sh.len() != 2 || sh[1] != r {
                 return Err(err(format!("{path} has shape {sh:?}, expected (S, {r})")));
             }
-            // Every observable reads the same S rows (the shortest series).
+            // Each observable has as many rows as its series (they may differ by one
+            // row while a sample is appended).
             let g = o.create_group(&obs)?;
-            virtual_view::<f64>(&g, "value", &path, &sh, Some((1, slot)), &[s])
+            growing_view::<f64>(&g, "value", &path, &sh, Some(slot))
                 .map_err(|e| err(format!("{path}: {e}")))?;
-            if s == ssteps[0] {
-                g.link_hard("/samples/step", "step")?;
-            } else {
-                virtual_view::<i64>(&g, "step", "/samples/step", &ssteps, None, &[s])?;
-            }
+            g.link_hard("/samples/step", "step")?;
             g.link_hard("step", "time")?;
         }
 
@@ -279,4 +397,120 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The /h5md group: version, author (None: `$USER`, else "unknown"), creator.
+fn write_h5md_group(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
+    let h5md = file.create_group("h5md")?;
+    h5md.new_attr::<i32>()
+        .shape(2)
+        .create("version")?
+        .write(&H5MD_VERSION)?;
+    let who = author
+        .map(str::to_string)
+        .or_else(|| std::env::var("USER").ok())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".to_string());
+    let author_group = h5md.create_group("author")?;
+    attr_fixed(&author_group, "name", &who)?;
+    let creator = h5md.create_group("creator")?;
+    attr_fixed(&creator, "name", "vesica")?;
+    attr_fixed(&creator, "version", env!("CARGO_PKG_VERSION"))?;
+
+    Ok(())
+}
+
+/// `OUT.psf` beside `OUT.h5`.
+pub fn psf_path(output: &Path) -> PathBuf {
+    output.with_extension("psf")
+}
+
+/// `OUT.slot<K>.h5md` beside `OUT.h5`.
+pub fn slot_view_path(output: &Path, slot: usize) -> PathBuf {
+    output.with_extension(format!("slot{slot}.h5md"))
+}
+
+/// The PSF topology of the mesh (module doc): NAMD flavour (fields separated by single
+/// spaces, about 68 bytes a vertex), 1-based indices.
+pub fn write_psf(w: &mut dyn Write, mesh: &crate::mesh::Mesh, origin: &str) -> std::io::Result<()> {
+    let n = mesh.n_vertices();
+    let mut defect = vec![false; n];
+    for &v in &mesh.defects {
+        defect[v as usize] = true;
+    }
+    writeln!(w, "PSF EXT NAMD")?;
+    writeln!(w)?;
+    writeln!(w, "{:>10} !NTITLE", 2)?;
+    writeln!(w, "* vesica mesh topology of {origin}")?;
+    writeln!(
+        w,
+        "* atoms: the vertices (name D: five-fold defect, V: other), bonds: the mesh edges"
+    )?;
+    writeln!(w)?;
+    writeln!(w, "{n:>10} !NATOM")?;
+    for (i, &d) in defect.iter().enumerate() {
+        let name = if d { "D" } else { "V" };
+        writeln!(w, "{} VES 1 VES {name} V 0 1 0", i + 1)?;
+    }
+    writeln!(w)?;
+    writeln!(w, "{:>10} !NBOND: bonds", mesh.edges.len())?;
+    for row in mesh.edges.chunks(4) {
+        for e in row {
+            write!(w, " {} {}", e[0] + 1, e[1] + 1)?;
+        }
+        writeln!(w)?;
+    }
+    for section in ["NTHETA: angles", "NPHI: dihedrals", "NIMPHI: impropers"] {
+        writeln!(w)?;
+        writeln!(w, "{:>10} !{section}", 0)?;
+    }
+    writeln!(w)?;
+    Ok(())
+}
+
+/// Writes `OUT.psf` and `OUT.slot<K>.h5md` for every slot beside `output` (module
+/// doc), each atomically (its fixed temporary `NAME.tmp`, renamed into place); returns
+/// them. Called with the output's lock held (the writer, at creation and on resume).
+pub fn write_companions(
+    output: &Path,
+    mesh: &crate::mesh::Mesh,
+    slots: usize,
+) -> Result<Vec<PathBuf>, String> {
+    let name = output
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .ok_or_else(|| format!("{}: not a file name", output.display()))?;
+    let mut written = Vec::new();
+    let psf = psf_path(output);
+    // Fixed temporary names: a killed writer's leftover is truncated and renamed by the
+    // next one (a resume writes these files again), never left beside the output.
+    crate::io::atomic::write_atomically_fixed(&psf, |f| {
+        let mut w = std::io::BufWriter::new(f);
+        write_psf(&mut w, mesh, &name)?;
+        w.flush()
+    })
+    .map_err(|e| format!("{}: cannot write: {e}", psf.display()))?;
+    written.push(psf);
+    for slot in 0..slots {
+        let path = slot_view_path(output, slot);
+        let tmp = crate::io::atomic::TempFile::fixed_beside(&path);
+        let made = (|| -> hdf5::Result<()> {
+            let f = hdf5::File::create(tmp.path())?;
+            write_h5md_group(&f, None)?;
+            f.create_group("particles")?.link_external(
+                &name,
+                &format!("/particles/slot{slot}"),
+                "trajectory",
+            )?;
+            f.link_external(&name, &format!("/connectivity/slot{slot}"), "connectivity")?;
+            crate::io::h5::attr_str(&f, "vesica_file", &name)?;
+            crate::io::h5::attr(&f, "slot", slot as i64)?;
+            f.close()
+        })();
+        made.map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        tmp.persist(&path)
+            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        written.push(path);
+    }
+    Ok(written)
 }
