@@ -9,8 +9,10 @@ use crate::model::{Material, Model, Term};
 use crate::state::Shell;
 
 /// Vertices from which an evaluation runs on the rayon pool (`Model::
-/// energy_gradient_smoothed_par`): below, a pass is too short to share.
-pub const PAR_MIN_VERTICES: usize = 2000;
+/// energy_gradient_smoothed_par`). Measured on 2 idle cores (docs/performance.md): at
+/// N = 6 042 no gain (the sequential two-loop recursion and line search are as long as
+/// the gradient), at N = 36 002 1.35-1.6x in wall time; the threshold sits between.
+pub const PAR_MIN_VERTICES: usize = 20_000;
 
 /// Correction pairs kept (scipy's and most codes' default).
 const MEMORY: usize = 10;

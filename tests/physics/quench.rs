@@ -485,7 +485,7 @@ fn critical_angle_quench_reaches_a_minimum_no_higher_than_fire() {
 /// gives the same shell and report on 1, 2 and 3 threads.
 #[test]
 fn the_quench_is_the_same_on_any_thread_count() {
-    let mesh = Arc::new(Mesh::icosadeltahedron(14, 4));
+    let mesh = Arc::new(Mesh::icosadeltahedron(45, 0));
     assert!(mesh.n_vertices() >= vesica::minimize::lbfgs::PAR_MIN_VERTICES);
     let s = noisy_shell(&mesh, 5, 0.05, 1);
     let m = Model::new(
@@ -496,7 +496,7 @@ fn the_quench_is_the_same_on_any_thread_count() {
         Absent,
     );
     let opts = QuenchOptions {
-        max_iterations: 400,
+        max_iterations: 150,
         ..QuenchOptions::default()
     };
     let on = |threads: usize| {
