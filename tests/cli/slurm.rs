@@ -496,7 +496,24 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
     // vesica from the PATH, one thread per task.
     let exe = bin.join("vesica");
     for l in [&t1, &t2, &log("0"), &log("3")] {
-        assert!(l.contains("5:00 left: --max-hours 0.041667"), "{l}");
+        // A task may start a second or two into its allocation: 4:5x left then.
+        let line = l
+            .lines()
+            .find(|x| x.contains(" left: --max-hours "))
+            .unwrap_or_else(|| panic!("no MAX_HOURS line: {l}"));
+        let (left, hours) = line
+            .rsplit_once(": ")
+            .map(|(a, b)| (a.trim_end_matches(" left").rsplit(' ').next().unwrap(), b))
+            .unwrap();
+        let (m, s) = left.split_once(':').unwrap();
+        let secs: u64 = m.parse::<u64>().unwrap() * 60 + s.parse::<u64>().unwrap();
+        assert!((270..=300).contains(&secs), "{line}");
+        // Less than twice WARN_SECONDS left: half of it.
+        assert_eq!(
+            hours,
+            format!("--max-hours {:.6}", (secs / 2) as f64 / 3600.0),
+            "{line}"
+        );
         assert!(l.contains(&format!("{} sweep", exe.display())), "{l}");
         assert!(l.contains("--threads 1"), "{l}");
     }
