@@ -21,6 +21,9 @@ pub use run::{
 
 use crate::error::{InputError, RunError};
 
+/// Further tries of an export of a run being written, 200 ms apart.
+const LIVE_RETRIES: u32 = 4;
+
 /// `vesica export`: writes the files and prints their names.
 pub fn export(
     file: &Path,
@@ -30,9 +33,23 @@ pub fn export(
     opts: crate::io::export::Options,
     force: bool,
 ) -> Result<ExitCode, RunError> {
-    // A run being written exports as of its last flush (io::reader, live files).
-    let written =
-        crate::io::export::export_with(file, format, output, slot, frame, all_frames, force, opts)?;
+    // A run being written exports as of its last flush (io::reader, live files). A read
+    // of such a file can land on the writer's flush and fail (docs/format.md, "Reading a
+    // live run"): tried again, it sees the file as of that flush. A failed try writes
+    // nothing.
+    let mut tries = 0;
+    let written = loop {
+        match crate::io::export::export_with(
+            file, format, output, slot, frame, all_frames, force, opts,
+        ) {
+            Ok(w) => break w,
+            Err(_) if tries < LIVE_RETRIES && crate::io::lock::holder(file).is_some() => {
+                tries += 1;
+                std::thread::sleep(std::time::Duration::from_millis(200));
+            }
+            Err(e) => return Err(e.into()),
+        }
+    };
     for w in &written {
         println!("{}", w.display());
     }

@@ -275,31 +275,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Model<M, B, L, P> {
         grad: &mut [Vec3],
         scratch: &mut Vec<Vec3>,
     ) -> Energies {
-        let (mesh, m) = (&*self.mesh, &self.material);
-        scratch.resize(mesh.triangles.len(), Vec3::zeros());
-        grad.iter_mut().for_each(|g| *g = Vec3::zeros());
-        let stretch = Stretch.add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w);
-        let bend = self
-            .bend
-            .add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w);
-        let line_tension = if L::POSITIONAL {
-            self.line_tension
-                .add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w)
-        } else {
-            self.line_tension.total_smoothed(mesh, s, m, w)
-        };
-        let pressure = if P::POSITIONAL {
-            self.pressure
-                .add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w)
-        } else {
-            self.pressure.total_smoothed(mesh, s, m, w)
-        };
-        Energies {
-            stretch,
-            bend,
-            line_tension,
-            pressure,
-        }
+        self.energy_gradient_with(s, w, grad, scratch, false)
     }
 
     /// `energy_gradient_smoothed` with its passes on the rayon pool: the same energies
@@ -313,31 +289,47 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Model<M, B, L, P> {
         grad: &mut [Vec3],
         scratch: &mut Vec<Vec3>,
     ) -> Energies {
+        self.energy_gradient_with(s, w, grad, scratch, true)
+    }
+
+    fn energy_gradient_with(
+        &self,
+        s: &Shell,
+        w: f64,
+        grad: &mut [Vec3],
+        scratch: &mut Vec<Vec3>,
+        par: bool,
+    ) -> Energies {
         use rayon::prelude::*;
         let (mesh, m) = (&*self.mesh, &self.material);
-        scratch.resize(2 * mesh.edges.len(), Vec3::zeros());
-        grad.par_iter_mut().for_each(|g| *g = Vec3::zeros());
-        let stretch = Stretch.add_energy_gradient_par(mesh, s, m, grad, scratch, w);
-        let bend = self
-            .bend
-            .add_energy_gradient_par(mesh, s, m, grad, scratch, w);
-        let line_tension = if L::POSITIONAL {
-            self.line_tension
-                .add_energy_gradient_par(mesh, s, m, grad, scratch, w)
+        // One term's energy and its gradient added into `grad`, on the pool or not.
+        fn add<M: Material, T: Term<M>>(
+            t: &T,
+            (mesh, s, m, w, par): (&Mesh, &Shell, &M, f64, bool),
+            grad: &mut [Vec3],
+            scratch: &mut [Vec3],
+        ) -> f64 {
+            if !T::POSITIONAL {
+                t.total_smoothed(mesh, s, m, w)
+            } else if par {
+                t.add_energy_gradient_par(mesh, s, m, grad, scratch, w)
+            } else {
+                t.add_energy_gradient_smoothed(mesh, s, m, grad, scratch, w)
+            }
+        }
+        if par {
+            scratch.resize(2 * mesh.edges.len(), Vec3::zeros());
+            grad.par_iter_mut().for_each(|g| *g = Vec3::zeros());
         } else {
-            self.line_tension.total_smoothed(mesh, s, m, w)
-        };
-        let pressure = if P::POSITIONAL {
-            self.pressure
-                .add_energy_gradient_par(mesh, s, m, grad, scratch, w)
-        } else {
-            self.pressure.total_smoothed(mesh, s, m, w)
-        };
+            scratch.resize(mesh.triangles.len(), Vec3::zeros());
+            grad.iter_mut().for_each(|g| *g = Vec3::zeros());
+        }
+        let c = (mesh, s, m, w, par);
         Energies {
-            stretch,
-            bend,
-            line_tension,
-            pressure,
+            stretch: add(&Stretch, c, grad, scratch),
+            bend: add(&self.bend, c, grad, scratch),
+            line_tension: add(&self.line_tension, c, grad, scratch),
+            pressure: add(&self.pressure, c, grad, scratch),
         }
     }
 
