@@ -15,7 +15,7 @@ use vesica::mc::{HmcParams, VesicleChain};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::model::{Absent, Bend, BendLaw, Critical, Model, SeungNelson, Uniform};
 use vesica::sampler::Chain;
-use vesica::setup::stream;
+use vesica::rng::stream;
 use vesica::state::Shell;
 
 const STEPS: u32 = 20;

@@ -15,7 +15,8 @@ use vesica::model::{
     Absent, Bend, Critical, LineTension, Material, Model, SeungNelson, Term, Typed, Uniform,
 };
 use vesica::sampler::Chain;
-use vesica::setup::{place_types, stream, TypeInfo};
+use vesica::rng::stream;
+use vesica::setup::{place_types, TypeInfo};
 use vesica::state::Shell;
 
 fn chain<M: Material, B: Term<M>, L: Term<M>>(

@@ -12,7 +12,7 @@ use vesica::mc::VesicleChain;
 use vesica::mesh::Mesh;
 use vesica::model::{Absent, Bend, Model, SeungNelson, Uniform};
 use vesica::sampler::Tempering;
-use vesica::setup::stream;
+use vesica::rng::stream;
 use vesica::state::Shell;
 
 type Chain = VesicleChain<Uniform, Bend<SeungNelson>, Absent, Absent>;

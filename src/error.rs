@@ -1,6 +1,7 @@
 //! The two kinds of failure every layer can report, kept here so that no layer depends
 //! on the scene or the driver just to name an error.
 
+use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// A user's mistake: printed as one line, exit code 2.
@@ -29,7 +30,7 @@ pub enum RunError {
         checkpoint: PathBuf,
         done: u64,
     },
-    #[error("time limit of --max-hours {} reached after {done} sweeps; checkpoint {checkpoint:?}; continue with `vesica resume {output:?}`", crate::scene::message::Num(*.hours))]
+    #[error("time limit of --max-hours {} reached after {done} sweeps; checkpoint {checkpoint:?}; continue with `vesica resume {output:?}`", Num(*.hours))]
     TimeLimit {
         output: PathBuf,
         checkpoint: PathBuf,
@@ -38,7 +39,7 @@ pub enum RunError {
     },
     /// `vesica sweep --max-hours`: the running points checkpointed, no new one started
     /// (exit [`EXIT_TIME_LIMIT`]); the same command continues the sweep.
-    #[error("{}: stopped by --max-hours {}: {complete} of {points} points complete, {stopped} stopped with a checkpoint, {waiting} not started, {failed} failed; run the same `vesica sweep` again to continue", .dir.display(), crate::scene::message::Num(*.hours))]
+    #[error("{}: stopped by --max-hours {}: {complete} of {points} points complete, {stopped} stopped with a checkpoint, {waiting} not started, {failed} failed; run the same `vesica sweep` again to continue", .dir.display(), Num(*.hours))]
     SweepTimeLimit {
         dir: PathBuf,
         hours: f64,
@@ -52,3 +53,20 @@ pub enum RunError {
 
 /// The exit code of a run stopped by `--max-hours` (checkpointed: `vesica resume` goes on).
 pub const EXIT_TIME_LIMIT: u8 = 3;
+
+/// A float as a message prints it: as written for ordinary magnitudes, in exponent form
+/// otherwise (`1e300`, not 301 digits; `1e-300`, not 300 zeros).
+#[derive(Clone, Copy, Debug)]
+pub struct Num(pub f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        let v = self.0;
+        let a = v.abs();
+        if !v.is_finite() || a == 0.0 || (1e-4..1e15).contains(&a) {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
+}

@@ -85,7 +85,7 @@ enum Command {
         /// XYZ for ASE and OVITO; all frames in one file) or xdmf (describes the whole run,
         /// pointing into the HDF5 file).
         #[arg(long, value_enum)]
-        format: vesica::io::export::Format,
+        format: vesica::export::Format,
         /// Output file (its extension may be left out).
         #[arg(short, long)]
         output: PathBuf,
@@ -101,7 +101,7 @@ enum Command {
         /// How numbers are stored: binary (the default for .vtp, .vtu, .ply), base64
         /// (.vtp/.vtu appended data as text) or ascii (the only one for .vtk and .xyz).
         #[arg(long, value_enum)]
-        encoding: Option<vesica::io::export::Encoding>,
+        encoding: Option<vesica::export::Encoding>,
         /// zlib-compress the arrays of a binary or base64 .vtp/.vtu.
         #[arg(long)]
         compress: bool,
@@ -411,7 +411,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode, RunError> {
             format,
             &output,
             (slot, frame, all_frames),
-            vesica::io::export::Options { encoding, compress },
+            vesica::export::Options { encoding, compress },
             force,
         ),
         Command::Analyze {

@@ -6,12 +6,11 @@
 use std::sync::Arc;
 
 use rand::seq::SliceRandom;
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::InputError;
-use crate::io::reader::Configuration;
-use crate::io::writer::RunInfo;
+use crate::format::reader::Configuration;
+use crate::format::writer::RunInfo;
 use crate::mc::{HmcParams, VesicleChain};
 use crate::mesh::Mesh;
 use crate::model::material::series;
@@ -142,14 +141,6 @@ pub fn place_types(types: &[TypeInfo], rng: &mut ChaCha8Rng) -> Vec<u8> {
         }
     }
     out
-}
-
-/// Chain k's own RNG stream: ChaCha8 seeded from the run seed, stream k.
-/// Stream 0 is the exchange stream; replica r uses stream r + 1.
-pub fn stream(seed: u64, k: u64) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(k);
-    r
 }
 
 /// Something to do with a model, whatever its monomorphisation.
@@ -284,7 +275,7 @@ pub fn load_initial(
     {
         return Err(here(format!("{}: not a regular file", spec.from)));
     }
-    let stored = crate::io::reader::read_slot(std::path::Path::new(&spec.from), spec.slot)
+    let stored = crate::format::reader::read_slot(std::path::Path::new(&spec.from), spec.slot)
         .map_err(|e| here(e.0))?;
     let (x, t) = (&stored.x, &stored.types);
     if x.len() != mesh.n_vertices() {
@@ -326,7 +317,7 @@ pub fn make_chains<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     let hmc = hmc_params(scene);
     (0..slots)
         .map(|r| {
-            let mut rng = stream(scene.seed, r as u64 + 1);
+            let mut rng = crate::rng::replica(scene.seed, r);
             let shell = match initial {
                 Some(i) => Shell::new(&model.mesh, i.x.clone(), i.types.clone()),
                 None => {
@@ -463,9 +454,9 @@ pub fn check_memory(file: &std::path::Path, scene: &Scene, n: usize) -> Result<(
             "{} replicas of N = {n} vertices need about {} of memory, more than the {} \
              available here (about {} per replica)",
             scene.sampler.replicas,
-            crate::io::fault::human_bytes(need),
-            crate::io::fault::human_bytes(have),
-            crate::io::fault::human_bytes((n as u64).saturating_mul(BYTES_PER_REPLICA_VERTEX)),
+            crate::os::fault::human_bytes(need),
+            crate::os::fault::human_bytes(have),
+            crate::os::fault::human_bytes((n as u64).saturating_mul(BYTES_PER_REPLICA_VERTEX)),
         ),
     ))
 }

@@ -3,7 +3,7 @@
 //!
 //! Everything here is a pure function of the mesh and one configuration: no file is
 //! read or written. Reading a slot of a vesica file and storing the [`Report`] under
-//! `/analysis/slot<K>` (docs/format.md) is `crate::io::analysis`.
+//! `/analysis/slot<K>` (docs/format.md) is `crate::format::analysis`.
 //!
 //! Files: `measure` (geometric measures), `shape` ([`analyze`]: the measures of one
 //! configuration gathered into a [`Report`]), `classify` (the shape class), `report`

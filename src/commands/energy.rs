@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use crate::error::{InputError, RunError};
-use crate::io::reader::{Configuration, Stored, VesicaFile};
+use crate::format::reader::{Configuration, Stored, VesicaFile};
 use crate::model::{Material, Model, Term, TERM_NAMES};
 use crate::setup::{resolve_types, with_model, WithModel};
 use crate::state::Shell;

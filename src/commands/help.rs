@@ -45,12 +45,12 @@ pub fn man(
             let mut text = Vec::new();
             man.render(&mut text)
                 .map_err(|e| RunError::Failed(format!("rendering {}: {e}", path.display())))?;
-            crate::io::atomic::write_atomically(&path, |f| std::io::Write::write_all(f, &text))
+            crate::os::atomic::write_atomically(&path, |f| std::io::Write::write_all(f, &text))
                 .map_err(|e| {
                     RunError::Failed(format!(
                         "{}: cannot write: {}",
                         path.display(),
-                        crate::io::fault::describe_io(&e)
+                        crate::os::fault::describe_io(&e)
                     ))
                 })?;
             println!("{}", path.display());

@@ -27,10 +27,10 @@ const LIVE_RETRIES: u32 = 4;
 /// `vesica export`: writes the files and prints their names.
 pub fn export(
     file: &Path,
-    format: crate::io::export::Format,
+    format: crate::export::Format,
     output: &Path,
     (slot, frame, all_frames): (usize, Option<i64>, bool),
-    opts: crate::io::export::Options,
+    opts: crate::export::Options,
     force: bool,
 ) -> Result<ExitCode, RunError> {
     // A run being written exports as of its last flush (io::reader, live files). A read
@@ -39,11 +39,11 @@ pub fn export(
     // nothing.
     let mut tries = 0;
     let written = loop {
-        match crate::io::export::export_with(
+        match crate::export::export_with(
             file, format, output, slot, frame, all_frames, force, opts,
         ) {
             Ok(w) => break w,
-            Err(_) if tries < LIVE_RETRIES && crate::io::lock::holder(file).is_some() => {
+            Err(_) if tries < LIVE_RETRIES && crate::os::lock::holder(file).is_some() => {
                 tries += 1;
                 std::thread::sleep(std::time::Duration::from_millis(200));
             }
@@ -60,7 +60,7 @@ pub fn export(
 pub fn analyze(file: &Path, slot: usize, json: bool, write: bool) -> Result<ExitCode, RunError> {
     // A live run has no final state to analyse (the reader says so); /analysis is
     // never written into a file that a writer holds (io::analysis).
-    let report = crate::io::analysis::analyze_file(file, slot, write)?;
+    let report = crate::format::analysis::analyze_file(file, slot, write)?;
     if json {
         println!(
             "{}",

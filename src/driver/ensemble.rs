@@ -12,8 +12,8 @@ use rayon::prelude::*;
 
 use super::quench::{QuenchWatch, Quenched};
 use super::replica::{Configurations, MakeReplicas, Replica};
-use crate::io::best::{Best, PopulationRecord};
-use crate::io::writer::Frame;
+use crate::format::best::{Best, PopulationRecord};
+use crate::format::writer::Frame;
 use crate::mc::{ChainState, MoveStats};
 use crate::mesh::Mesh;
 use crate::minimize::{QuenchOptions, QuenchReport};
@@ -23,7 +23,8 @@ use crate::sampler::{
     TemperaturePlan, Tempering,
 };
 use crate::scene::{self, SamplerKind, Scene};
-use crate::setup::{stream, with_model, Initial, TypeInfo};
+use crate::rng::stream;
+use crate::setup::{with_model, Initial, TypeInfo};
 use crate::state::Shell;
 
 /// One slot's measurement at a sample: the fresh energy, the running energy's drift
@@ -555,11 +556,11 @@ pub fn build(
                     scene::Resampling::Nearest => Resampling::Nearest,
                 },
             };
-            let rng = stream(scene.seed, 0);
+            let rng = crate::rng::stream(scene.seed, crate::rng::EXCHANGE);
             population(Population::new(replicas, rng, opts, scene.seed))
         }
         EngineStart::Fresh { ladder } => {
-            Engine::Tempering(Tempering::new(replicas, ladder, stream(scene.seed, 0)))
+            Engine::Tempering(Tempering::new(replicas, ladder, crate::rng::stream(scene.seed, crate::rng::EXCHANGE)))
         }
         EngineStart::Resume {
             population: Some(st),

@@ -26,9 +26,9 @@ use std::time::{Duration, Instant};
 
 use crate::error::InputError;
 pub use crate::error::RunError;
-use crate::io::best::{Best, BestRecord};
-use crate::io::checkpoint::{self, Checkpoint};
-use crate::io::writer::{Final, RunInfo, Sample, Writer};
+use crate::format::best::{Best, BestRecord};
+use crate::format::checkpoint::{self, Checkpoint};
+use crate::format::writer::{Final, RunInfo, Sample, Writer};
 use crate::mc::MoveStats;
 use crate::mesh::Mesh;
 use crate::minimize::{QuenchOptions, QuenchReport};
@@ -125,8 +125,8 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
     let n = crate::setup::vertex_count(scene.mesh.p, scene.mesh.q);
     check_memory(&loaded.path, scene, n as usize)?;
     // One owner per output: held until the run returns (released by the OS if killed).
-    let _lock = crate::io::lock::OutputLock::acquire(&opts.output)?;
-    crate::io::fault::kill_point("run:locked");
+    let _lock = crate::os::lock::OutputLock::acquire(&opts.output)?;
+    crate::os::fault::kill_point("run:locked");
     if opts.output.exists() && !opts.force {
         return Err(InputError(format!(
             "{}: output exists; use --force to overwrite it",
@@ -162,7 +162,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> Result<RunSummary, RunErr
             RunError::Failed(format!("{}: cannot remove: {e}", opts.output.display()))
         })?;
     }
-    crate::io::finish::remove_stale(&opts.output);
+    crate::format::writer::finish::remove_stale(&opts.output);
     let writer = Writer::create(&opts.output, &info, scene.output.swmr).map_err(|e| {
         InputError(format!(
             "{}: cannot create output: {e}",
@@ -259,8 +259,8 @@ fn halted(h: Halt, writer: Writer, opts: &RunOptions, cp_path: PathBuf, done: u6
     }
     let output = opts.output.clone();
     // The frames so far, for ParaView; not part of the run's result: a warning at most.
-    let xdmf = crate::io::xdmf::xdmf_path(&output);
-    if let Err(e) = crate::io::xdmf::write_xdmf(&output, &xdmf) {
+    let xdmf = crate::format::xdmf::xdmf_path(&output);
+    if let Err(e) = crate::format::xdmf::write_xdmf(&output, &xdmf) {
         if opts.progress != Progress::Quiet {
             log_line(&format!(
                 "vesica: warning: {}: no XDMF description: {e}",
@@ -364,7 +364,7 @@ fn drive(
                 // checkpoint never holds counters above a chain's.
                 c.last_stats = from.iter().map(|&p| c.last_stats[p]).collect();
             }
-            crate::io::fault::kill_point("chunk");
+            crate::os::fault::kill_point("chunk");
             if c.done < next && control::stop_requested() {
                 // Inside the block: nothing is due at this sweep, and the checkpoint of
                 // it continues the block where it stopped (bitwise, as a whole one).
@@ -376,7 +376,7 @@ fn drive(
                 return Err(halted(Halt::Interrupt, writer, opts, cp_path, c.done));
             }
         }
-        crate::io::fault::kill_point("block");
+        crate::os::fault::kill_point("block");
         if let Some(m) = writer.failure() {
             // Stop at once: the file and the last good checkpoint stay as they were.
             progress.finish();
@@ -487,7 +487,7 @@ fn drive(
     };
     let done = c.done;
     let mut best = c.best.take();
-    crate::io::fault::kill_point("sampled");
+    crate::os::fault::kill_point("sampled");
     let (quench, best_quench) = if sp.quench {
         // A process that started at the quench always finishes it (a chain of
         // time-limited jobs ends); an interrupt stops it in any case.

@@ -1,6 +1,6 @@
 //! The checkpoint is the run's own file. `output.checkpoint` is resolved relative to the
 //! output's directory (an absolute path stays as it is; see
-//! [`crate::io::checkpoint::path_for`]), the same way by `run` and by `resume` from any
+//! [`crate::format::checkpoint::path_for`]), the same way by `run` and by `resume` from any
 //! working directory. Before anything is written, the path must not be the output, its
 //! lock or XDMF description, the scene, one of its bases or the `[initial]` file; it
 //! must not be a directory or any existing file other than a vesica checkpoint, and its
@@ -82,7 +82,7 @@ pub(super) fn check_checkpoint_path(
         (output.to_path_buf(), "is the output file itself".into()),
         (beside(output, ".lock"), "is the output's lock file".into()),
         (
-            crate::io::xdmf::xdmf_path(output),
+            crate::format::xdmf::xdmf_path(output),
             "is the output's XDMF description".into(),
         ),
         (loaded.path.clone(), "is the scene file".into()),
@@ -143,6 +143,6 @@ fn is_checkpoint(p: &Path) -> bool {
     let text = String::from_utf8_lossy(&head[..got]);
     text.starts_with(&format!(
         "{{\"format\":\"{}\"",
-        crate::io::checkpoint::FORMAT
+        crate::format::checkpoint::FORMAT
     ))
 }

@@ -6,7 +6,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::io::writer::Sample;
+use crate::format::writer::Sample;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Progress {
@@ -19,7 +19,7 @@ pub fn timestamp() -> String {
     let secs = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    crate::io::lock::utc_string(secs as i64)
+    crate::os::lock::utc_string(secs as i64)
 }
 
 /// One line on stderr, after a UTC timestamp: every log line of a run.

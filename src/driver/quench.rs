@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::control::{Control, Halt};
 use super::{log_line, Ensemble, Progress};
-use crate::io::best::Best;
+use crate::format::best::Best;
 use crate::minimize::{QuenchOptions, QuenchReport};
 
 /// Seconds between the heartbeat lines of a long quench (log mode).

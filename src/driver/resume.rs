@@ -13,8 +13,8 @@ use std::sync::Arc;
 
 use super::{drive, Counters, Progress, RunOptions, RunSummary};
 use crate::error::{InputError, RunError};
-use crate::io::checkpoint::{self, Checkpoint};
-use crate::io::writer::Writer;
+use crate::format::checkpoint::{self, Checkpoint};
+use crate::format::writer::Writer;
 use crate::mesh::Mesh;
 use crate::sampler::schedule::ScheduleKind;
 use crate::scene::{Ladder, SamplerKind, Scene};
@@ -31,21 +31,6 @@ pub struct ResumeOptions {
     /// Keep the end-of-sampling checkpoint of the complete run (see [`RunOptions`]).
     pub keep_final_checkpoint: bool,
 }
-
-/// Groups of a complete file that its extension writes again (the final records, the
-/// analysis of the old final shape, the H5MD view over the old frames).
-const REWRITTEN: [&str; 10] = [
-    "final",
-    "exchange",
-    "quench",
-    "best",
-    "population",
-    "analysis",
-    "h5md",
-    "particles",
-    "observables",
-    "connectivity",
-];
 
 /// Whether `vesica resume --extend` can continue a run of this scene past its end: Err
 /// says why not. Only a run whose temperatures do not depend on its length can: a
@@ -78,8 +63,8 @@ pub fn extendable(scene: &Scene) -> Result<(), String> {
 /// between the finish and the checkpoint's removal. With `keep_extendable`, the one
 /// `vesica run` keeps for `--extend` (a scene at constant temperature) is not one.
 pub fn leftover_checkpoint(output: &Path, keep_extendable: bool) -> Option<PathBuf> {
-    let f = crate::io::reader::VesicaFile::open(output).ok()?;
-    if f.status != "complete" {
+    let f = crate::format::reader::VesicaFile::open(output).ok()?;
+    if f.status != crate::format::Status::Complete {
         return None;
     }
     let loaded = f.loaded_scene().ok()?;
@@ -96,10 +81,10 @@ pub fn leftovers(output: &Path, keep_extendable: bool) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = leftover_checkpoint(output, keep_extendable)
         .into_iter()
         .collect();
-    let lock = crate::io::lock::lock_path(output);
+    let lock = crate::os::lock::lock_path(output);
     let complete =
-        crate::io::reader::VesicaFile::open(output).is_ok_and(|f| f.status == "complete");
-    if complete && lock.exists() && crate::io::lock::holder(output).is_none() {
+        crate::format::reader::VesicaFile::open(output).is_ok_and(|f| f.status == crate::format::Status::Complete);
+    if complete && lock.exists() && crate::os::lock::holder(output).is_none() {
         v.push(lock);
     }
     v
@@ -110,8 +95,8 @@ pub fn leftovers(output: &Path, keep_extendable: bool) -> Vec<PathBuf> {
 /// skips. The files removed.
 pub fn tidy_complete(output: &Path, keep_extendable: bool) -> Result<Vec<PathBuf>, RunError> {
     let found = leftovers(output, keep_extendable);
-    let _lock = crate::io::lock::OutputLock::acquire(output)?;
-    crate::io::finish::remove_stale(output);
+    let _lock = crate::os::lock::OutputLock::acquire(output)?;
+    crate::format::writer::finish::remove_stale(output);
     if let Some(cp) = leftover_checkpoint(output, keep_extendable) {
         std::fs::remove_file(&cp)
             .map_err(|e| RunError::Failed(format!("{}: cannot remove: {e}", cp.display())))?;
@@ -135,28 +120,28 @@ pub fn resume(output: &Path, progress: Progress) -> Result<RunSummary, RunError>
 
 /// `vesica resume` with its options: see [`ResumeOptions`].
 pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunError> {
-    let _lock = crate::io::lock::OutputLock::acquire(output)?;
+    let _lock = crate::os::lock::OutputLock::acquire(output)?;
     // A finish killed half-way left its copy: the output itself is still the running file.
-    crate::io::finish::remove_stale(output);
+    crate::format::writer::finish::remove_stale(output);
     // A SWMR run killed hard keeps HDF5's "open for writing" mark: cleared here, as
     // `h5clear -s` would (the lock says no writer is alive).
-    crate::io::swmr::clear_mark(output).map_err(|e| {
+    crate::format::swmr::clear_mark(output).map_err(|e| {
         RunError::Failed(format!(
             "{}: clearing the SWMR mark of a killed run: {}",
             output.display(),
-            crate::io::fault::describe_io(&e)
+            crate::os::fault::describe_io(&e)
         ))
     })?;
     // Read what the file says, and close it before the writer reopens it for appending.
     let (status, scene_text, loaded, stored_rows) = {
-        let f = crate::io::reader::VesicaFile::open(output)?;
+        let f = crate::format::reader::VesicaFile::open(output)?;
         let loaded = f.loaded_scene()?;
-        let rows = crate::io::h5::stored_rows(&f.file)
+        let rows = crate::os::h5::stored_rows(&f.file)
             .map_err(|e| InputError(format!("{}: /samples or /frames: {e}", output.display())))?;
         (f.status, f.scene_text, loaded, rows)
     };
     let bad = |m: String| RunError::from(InputError(format!("{}: {m}", output.display())));
-    let complete = status == "complete";
+    let complete = status == crate::format::Status::Complete;
     if complete && o.extend.is_none() {
         return Err(bad(
             "the run is already complete; nothing to resume (`--extend SWEEPS` continues \
@@ -316,27 +301,8 @@ fn start_extension(
         checkpoint::write_atomic(cp_path, &sealed)
             .map_err(|e| fail(&format!("rewriting {}", cp_path.display()), &e))?;
     }
-    // Edited in a copy renamed over the file, like the finish: a kill while HDF5
-    // rewrites its metadata never damages the complete run.
-    let staged = crate::io::atomic::TempFile::at(crate::io::finish::staging_path(output));
-    std::fs::copy(output, staged.path()).map_err(|e| fail("copying the output", &e))?;
-    let f = hdf5::File::open_rw(staged.path()).map_err(|e| fail("reopening the output", &e))?;
-    let edit = || -> hdf5::Result<()> {
-        for g in REWRITTEN {
-            if f.link_exists(g) {
-                f.unlink(g)?;
-            }
-        }
-        crate::io::h5::attr_str(&f, "scene", new_scene)?;
-        crate::io::h5::attr_str(&f, "status", "running")?;
-        f.flush()
-    };
-    edit().map_err(|e| fail("preparing the output", &e))?;
-    f.close().map_err(|e| fail("closing the output", &e))?;
-    crate::io::fault::kill_point("extend:edited");
-    staged
-        .persist(output)
-        .map_err(|e| fail("replacing the output with its edited copy", &e))
+    crate::format::writer::finish::unfinish(output, new_scene)
+        .map_err(|(what, e)| fail(what, &e))
 }
 
 /// The parts of a checkpoint that `Checkpoint::verify` does not know: the population's

@@ -35,7 +35,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
-use super::philox::{below, philox4x64, unit};
+use crate::rng::philox::{below, philox4x64, unit};
 use super::{metropolis_with, VesicleChain};
 use crate::mesh::{Mesh, Vec3};
 use crate::model::{Displacement, Energies, Material, Model, Term};

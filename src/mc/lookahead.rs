@@ -6,25 +6,13 @@
 use rand::RngCore;
 
 use super::VesicleChain;
+use crate::mesh::prefetch;
 use crate::model::{Material, Term};
 
 /// Smallest mesh on which the random order prefetches the next moves' vertices (chains
 /// without type swaps only): below it the shell's data stays in or near the core's L2
 /// and the lookahead costs more than it saves (docs/performance.md has the figures).
 pub const LOOKAHEAD_MIN_VERTICES: usize = 32_000;
-
-/// A hint to the memory system (no effect on any value).
-#[inline(always)]
-pub(crate) fn prefetch<T>(p: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch reads nothing architecturally; the address is a valid reference.
-    unsafe {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        _mm_prefetch::<_MM_HINT_T0>((p as *const T).cast::<i8>());
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
-}
 
 impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
     /// Random order on a large mesh (no type swaps): asks the memory system for the
@@ -81,7 +69,7 @@ mod tests {
     use crate::mesh::Mesh;
     use crate::model::Model;
     use crate::model::{Absent, Bend, LineTension, SeungNelson, Typed, Uniform};
-    use crate::setup::stream;
+    use crate::rng::stream;
     use crate::state::Shell;
     use rand::Rng;
     use std::sync::Arc;

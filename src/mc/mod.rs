@@ -8,7 +8,6 @@ mod colour;
 pub mod hmc;
 mod lookahead;
 pub mod order;
-pub mod philox;
 
 use std::sync::Arc;
 
@@ -22,7 +21,6 @@ use crate::state::Shell;
 
 pub use colour::{CHUNK as COLOUR_CHUNK, MAX_ROUNDS as COLOUR_MAX_ROUNDS};
 pub use hmc::{HmcParams, HmcState, StepAdaptation, Trajectory};
-pub(crate) use lookahead::prefetch;
 pub use lookahead::LOOKAHEAD_MIN_VERTICES;
 pub use order::{SweepOrder, BLOCK};
 
@@ -647,5 +645,21 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Chain for VesicleChain<M, 
                 self.freeze_hmc();
             }
         }
+    }
+}
+
+/// A vesicle chain's clone: the whole chain (positions, types, energies, caches, swap
+/// lists, step size, move counters) on a new stream.
+impl<M, B, L, P> crate::sampler::Respawn for VesicleChain<M, B, L, P>
+where
+    M: Material,
+    B: Term<M>,
+    L: Term<M>,
+    P: Term<M>,
+{
+    fn respawn(&self, rng: ChaCha8Rng) -> Self {
+        let mut c = self.clone();
+        c.rng = rng;
+        c
     }
 }

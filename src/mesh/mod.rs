@@ -304,12 +304,12 @@ impl Mesh {
             self.star_offsets[v] as usize
         };
         let end = (start + 6).min(self.star_ring.len() - 1);
-        crate::mc::prefetch(&self.star_offsets[v]);
+        prefetch(&self.star_offsets[v]);
         for i in [start, end] {
-            crate::mc::prefetch(&self.star_ring[i]);
-            crate::mc::prefetch(&self.star_triangle[i]);
-            crate::mc::prefetch(&self.star_outer_triangle[i]);
-            crate::mc::prefetch(&self.star_rotation[i]);
+            prefetch(&self.star_ring[i]);
+            prefetch(&self.star_triangle[i]);
+            prefetch(&self.star_outer_triangle[i]);
+            prefetch(&self.star_rotation[i]);
         }
     }
 
@@ -414,4 +414,17 @@ mod tests {
             Err(MeshError::NotManifold(_, 3))
         ));
     }
+}
+
+/// A hint to the memory system (no effect on any value).
+#[inline(always)]
+pub fn prefetch<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing architecturally; the address is a valid reference.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((p as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }

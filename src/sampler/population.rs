@@ -20,7 +20,7 @@
 //!
 //! Sweeps run in parallel on the rayon pool, each replica with its own RNG. A clone is a
 //! copy of the whole chain ([`Respawn`]) that continues on a fresh stream: the k-th clone
-//! made in the run (k = 0, 1, ...) gets `setup::stream(seed, CLONE_BASE + k)`; the
+//! made in the run (k = 0, 1, ...) gets `rng::clone(seed, k)`; the
 //! surviving original keeps its stream. Resampling draws only from the engine's own
 //! stream. So the result does not depend on the thread count, and a run resumed from
 //! [`Population::state`] continues bit for bit.
@@ -45,12 +45,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Chain, Respawn};
-use crate::setup::stream;
 
 /// Stream of the k-th clone: `CLONE_BASE + k`. Far above the replica streams (replica r
 /// uses stream r + 1, the exchange / resampling stream is 0), so the two never meet for
 /// fewer than 2^32 - 1 replicas or clones.
-pub const CLONE_BASE: u64 = 1 << 32;
+pub use crate::rng::CLONE_BASE;
 
 /// How a population is resampled to exactly R replicas.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -455,7 +454,7 @@ impl<C: Chain + Respawn> Population<C> {
             lineage.extend(std::iter::repeat_n(self.lineage[i], k));
             // The original keeps its stream and comes first among its copies.
             let clones: Vec<C> = (1..k)
-                .map(|j| chain.respawn(stream(self.seed, CLONE_BASE + self.clones + j as u64 - 1)))
+                .map(|j| chain.respawn(crate::rng::clone(self.seed, self.clones + j as u64 - 1)))
                 .collect();
             self.clones += k as u64 - 1;
             chains.push(chain);
@@ -548,22 +547,6 @@ fn family_stats(ancestors: &[usize]) -> (usize, f64) {
         entropy -= nu * nu.ln();
     }
     (families, entropy)
-}
-
-/// A vesicle chain's clone: the whole chain (positions, types, energies, caches, swap
-/// lists, step size, move counters) on a new stream.
-impl<M, B, L, P> Respawn for crate::mc::VesicleChain<M, B, L, P>
-where
-    M: crate::model::Material,
-    B: crate::model::Term<M>,
-    L: crate::model::Term<M>,
-    P: crate::model::Term<M>,
-{
-    fn respawn(&self, rng: ChaCha8Rng) -> Self {
-        let mut c = self.clone();
-        c.rng = rng;
-        c
-    }
 }
 
 /// JSON has no NaN or infinity: non-finite floats are written as the strings "nan",

@@ -60,7 +60,7 @@ fn resolve_in(
     let dir = path.parent().unwrap_or(Path::new(""));
     let base_path = dir.join(name);
     let shown = clip(&base_path.display().to_string());
-    let text = crate::io::input::read_text(&base_path)
+    let text = crate::os::input::read_text(&base_path)
         .map_err(|e| fail(format!("cannot read {shown}: {e}")))?;
     let id = identity(&base_path);
     if let Some(i) = chain.iter().position(|p| *p == id) {

@@ -1,7 +1,6 @@
 //! One-line messages: TOML syntax errors with their position, serde errors with the key
 //! path, numbers printed compactly and long echoed values cut short.
 
-use std::fmt;
 use std::path::Path;
 
 use super::InputError;
@@ -9,22 +8,7 @@ use super::InputError;
 /// Longest run of a user's text (a value, a key, an override) a message repeats.
 pub const ECHO_MAX: usize = 100;
 
-/// A float as a message prints it: as written for ordinary magnitudes, in exponent form
-/// otherwise (`1e300`, not 301 digits; `1e-300`, not 300 zeros).
-#[derive(Clone, Copy, Debug)]
-pub struct Num(pub f64);
-
-impl fmt::Display for Num {
-    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
-        let v = self.0;
-        let a = v.abs();
-        if !v.is_finite() || a == 0.0 || (1e-4..1e15).contains(&a) {
-            write!(f, "{v}")
-        } else {
-            write!(f, "{v:e}")
-        }
-    }
-}
+pub use crate::error::Num;
 
 /// `s` cut to `ECHO_MAX` characters (with a note of how much was left out).
 pub fn clip(s: &str) -> String {

@@ -36,8 +36,8 @@ pub struct LoadedScene {
 
 /// Reads a scene, applies `key.path=value` overrides, checks every value.
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, InputError> {
-    crate::io::fault::kill_point("scene:reading");
-    let text = crate::io::input::read_text(path)
+    crate::os::fault::kill_point("scene:reading");
+    let text = crate::os::input::read_text(path)
         .map_err(|e| InputError(format!("{}: cannot read scene: {e}", path.display())))?;
     parse(path, &text, overrides)
 }

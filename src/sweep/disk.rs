@@ -5,8 +5,9 @@
 use std::path::Path;
 
 use crate::error::{InputError, RunError};
-use crate::io::checkpoint;
-use crate::io::h5::read_attr_str;
+use crate::format::checkpoint;
+use crate::format::reader::Found;
+use crate::format::Status;
 use crate::scene::Scene;
 
 /// What is on disk for a point.
@@ -15,7 +16,7 @@ pub(super) enum OnDisk {
     Missing,
     /// Opened: its status, and whether its stored scene is the point's.
     File {
-        status: String,
+        status: Status,
         same_scene: bool,
     },
     Unreadable,
@@ -53,23 +54,13 @@ pub(super) fn inspect(path: &Path, scene: &Scene) -> OnDisk {
     if !path.exists() {
         return OnDisk::Missing;
     }
-    let f = match hdf5::File::open(path) {
-        Ok(f) => f,
-        // HDF5's file lock: another process has the file open for writing.
-        Err(e) if e.to_string().contains("unable to lock file") => return OnDisk::Busy,
-        Err(_) => return OnDisk::Unreadable,
-    };
-    if read_attr_str(&f, "format").ok().as_deref() != Some(crate::io::writer::FORMAT) {
-        return OnDisk::Unreadable;
-    }
-    let status = read_attr_str(&f, "status").unwrap_or_default();
-    let same = read_attr_str(&f, "scene")
-        .ok()
-        .and_then(|t| crate::scene::parse_stored(path, &t).ok())
-        .is_some_and(|s| same_scene(&s.scene, scene));
-    OnDisk::File {
-        status,
-        same_scene: same,
+    match crate::format::reader::probe(path) {
+        Found::Busy => OnDisk::Busy,
+        Found::Unreadable => OnDisk::Unreadable,
+        Found::Run { status, scene: s } => OnDisk::File {
+            status,
+            same_scene: s.is_some_and(|s| same_scene(&s, scene)),
+        },
     }
 }
 
@@ -91,7 +82,10 @@ pub(super) fn decide(on_disk: &OnDisk, has_checkpoint: bool, force: bool) -> Res
         OnDisk::File {
             same_scene: false, ..
         } => Err(Refusal::OtherScene),
-        OnDisk::File { status, .. } if status == "complete" => Ok(Plan::Skip),
+        OnDisk::File {
+            status: Status::Complete,
+            ..
+        } => Ok(Plan::Skip),
         OnDisk::File { .. } => Ok(if has_checkpoint {
             Plan::Resume
         } else {
@@ -142,10 +136,11 @@ pub(super) fn status_word(on_disk: OnDisk) -> String {
         OnDisk::Missing => "missing".into(),
         OnDisk::Unreadable => "unreadable".into(),
         OnDisk::Busy => "busy".into(),
-        OnDisk::File { status, same_scene } if status == "complete" && !same_scene => {
-            "other-scene".into()
-        }
-        OnDisk::File { status, .. } => status,
+        OnDisk::File {
+            status: Status::Complete,
+            same_scene: false,
+        } => "other-scene".into(),
+        OnDisk::File { status, .. } => status.as_str().into(),
     }
 }
 
@@ -199,7 +194,7 @@ pub(super) fn check_summaries(
     };
     let csv = dir.join("summary.csv");
     if csv.exists() {
-        let text = crate::io::input::read_text(&csv).unwrap_or_default();
+        let text = crate::os::input::read_text(&csv).unwrap_or_default();
         if text.lines().next() != Some(header) {
             return Err(refuse(
                 &csv,
@@ -209,10 +204,7 @@ pub(super) fn check_summaries(
     }
     let h5 = dir.join("summary.h5");
     if h5.exists() {
-        let ours = hdf5::File::open(&h5).is_ok_and(|f| {
-            read_attr_str(&f, "format").ok().as_deref() == Some(super::summary::SUMMARY_FORMAT)
-        });
-        if !ours {
+        if !super::summary::is_summary(&h5) {
             return Err(refuse(&h5, "is not a vesica sweep summary"));
         }
     }
@@ -237,7 +229,7 @@ mod tests {
 
     fn file(status: &str, same_scene: bool) -> OnDisk {
         OnDisk::File {
-            status: status.into(),
+            status: Status::parse(status).unwrap(),
             same_scene,
         }
     }

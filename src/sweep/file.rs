@@ -95,7 +95,7 @@ fn duplicate_check(file: &Path, what: &str, keys: &[&String]) -> Result<(), Inpu
 /// Reads a sweep file and its base scene's text; checks the file's own structure (not
 /// the points' scenes).
 pub(super) fn read(file: &Path) -> Result<SweepFile, InputError> {
-    let text = crate::io::input::read_text(file)
+    let text = crate::os::input::read_text(file)
         .map_err(|e| InputError(format!("{}: cannot read sweep file: {e}", file.display())))?;
     let raw: Raw = toml::from_str(&text).map_err(|e: toml::de::Error| {
         let at = e.span().map(|sp| {
@@ -113,7 +113,7 @@ pub(super) fn read(file: &Path) -> Result<SweepFile, InputError> {
     })?;
     let here = file.parent().unwrap_or(Path::new(""));
     let base = here.join(&raw.base);
-    let base_text = crate::io::input::read_text(&base).map_err(|e| {
+    let base_text = crate::os::input::read_text(&base).map_err(|e| {
         InputError::at(
             file,
             "base",

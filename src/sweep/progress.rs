@@ -14,7 +14,7 @@ use crate::driver::Progress;
 /// `2026-12-15T03:10:07Z`: a time as UTC, to the second (ISO 8601).
 pub fn utc_timestamp(t: SystemTime) -> String {
     let secs = t.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    crate::io::lock::utc_string(secs as i64)
+    crate::os::lock::utc_string(secs as i64)
 }
 
 /// The time left when `done` of `total` points took `elapsed` seconds: the remaining

@@ -325,7 +325,7 @@ fn run_queue(
         let r = sweep.point(i).map_err(RunError::from).and_then(|p| {
             let output = dir.join(&p.file_name);
             let sc = &p.scene.scene;
-            let cp = crate::io::checkpoint::path_for(&output, sc.output.checkpoint.as_deref());
+            let cp = crate::format::checkpoint::path_for(&output, sc.output.checkpoint.as_deref());
             let _running = running.enter(i, label(), cp, sc.sampler.sweeps);
             run_point(&p, &output, plan, hours).map(|a| (p, a))
         });

@@ -1,7 +1,7 @@
 //! The summary: one row per point, read from its output file (final energies per
 //! vertex, the shape analysis of slot 0), written as `DIR/summary.csv` and
 //! `DIR/summary.h5` (layout: docs/format.md, "The sweep summary"), each replaced
-//! atomically (`crate::io::atomic`).
+//! atomically (`crate::os::atomic`).
 
 use std::fmt;
 use std::io::Write;
@@ -12,8 +12,8 @@ use hdf5::types::VarLenUnicode;
 use super::disk::{inspect, status_word};
 use super::{Action, PointReport, Sweep};
 use crate::error::RunError;
-use crate::io::atomic::{write_atomically, TempFile};
-use crate::io::h5::{attr, attr_str, attr_vec, write_array};
+use crate::os::atomic::{write_atomically, TempFile};
+use crate::os::h5::{attr, attr_str, attr_vec, write_array};
 use crate::model::TERM_NAMES;
 
 /// The format attribute of `summary.h5`.
@@ -109,14 +109,23 @@ pub(super) fn read_row(sweep: &Sweep, i: usize, dir: &Path, action: Action) -> P
 /// an earlier pass stored it, else measured now and stored (once, so a later pass
 /// leaves the file untouched). None if the analysis fails.
 fn shape_analysis(output: &Path) -> Option<crate::analysis::Report> {
-    crate::io::analysis::read_report(output, 0)
-        .or_else(|_| crate::io::analysis::analyze_file(output, 0, true))
+    crate::format::analysis::read_report(output, 0)
+        .or_else(|_| crate::format::analysis::analyze_file(output, 0, true))
         .ok()
+}
+
+/// Whether `path` is a sweep summary (its `format` attribute).
+pub(super) fn is_summary(path: &Path) -> bool {
+    hdf5::File::open(path).is_ok_and(|f| {
+        crate::os::h5::read_attr_str(&f, "format").ok().as_deref() == Some(SUMMARY_FORMAT)
+    })
 }
 
 /// Slot 0's final total energy and each term's, per vertex, and the wall time.
 fn read_energies(path: &Path) -> hdf5::Result<(f64, [f64; 4], f64)> {
-    let f = hdf5::File::open(path)?;
+    let f = crate::format::reader::VesicaFile::open(path)
+        .map_err(|e| hdf5::Error::from(e.0))?
+        .file;
     let n: i64 = f.attr("n_vertices")?.read_scalar()?;
     let n = n as f64;
     let slot0 = |name: &str| -> hdf5::Result<Option<f64>> {

@@ -143,7 +143,7 @@ impl Running {
                 pending.retain(|(index, label, cp, sweeps, before)| {
                     let now = modified(cp);
                     if now.is_some() && now != *before {
-                        let at = crate::io::checkpoint::read(cp)
+                        let at = crate::format::checkpoint::read(cp)
                             .map(|c| format!("at sweep {} of {sweeps}", c.done))
                             .unwrap_or_else(|_| "checkpointed".into());
                         told.push((*index, format!("point {index} ({label}) {at}")));

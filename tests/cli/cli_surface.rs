@@ -337,7 +337,7 @@ fn info_summarises_a_complete_tempering_run_from_its_file() {
         );
     }
     let class =
-        vesica::io::h5::read_attr_str(&f.group("analysis/slot0").unwrap(), "shape_class").unwrap();
+        vesica::os::h5::read_attr_str(&f.group("analysis/slot0").unwrap(), "shape_class").unwrap();
     assert_eq!(slots[0]["shape_class"], class.as_str());
     assert!(slots[1]["shape_class"].is_null(), "slot 1 was not analysed");
     let lowest: f64 = f
@@ -376,7 +376,7 @@ fn info_summarises_a_complete_tempering_run_from_its_file() {
 /// Waits (at most 30 s) until a process holds `out`'s lock.
 fn wait_for_writer(out: &Path) {
     let t = std::time::Instant::now();
-    while vesica::io::lock::holder(out).is_none() {
+    while vesica::os::lock::holder(out).is_none() {
         assert!(
             t.elapsed().as_secs() < 30,
             "no process took {}",
@@ -417,7 +417,7 @@ fn info_follows_a_run_through_writing_interrupt_kill_and_resumes() {
     let j = info_json(&out);
     assert_eq!(j["status"], "interrupted");
     assert!(j["writer"].is_null());
-    let cp = vesica::io::checkpoint::read(&checkpoint_of(&out)).unwrap();
+    let cp = vesica::format::checkpoint::read(&checkpoint_of(&out)).unwrap();
     assert_eq!(j["progress"]["checkpoint"]["sweeps_done"], cp.done);
     assert_eq!(j["progress"]["sweeps_done"], cp.done);
     assert_eq!(j["slots"][0]["from"], "last sample");
@@ -462,7 +462,7 @@ fn provenance_records_the_run_and_each_resume() {
     let out = dir.path().join("p q.h5");
     run_ok(&["run", s(&scene), "-o", s(&out), "-q", "--threads", "1"]);
     let f = hdf5::File::open(&out).unwrap();
-    let attr = |n: &str| vesica::io::h5::read_attr_str(&f, n).unwrap();
+    let attr = |n: &str| vesica::os::h5::read_attr_str(&f, n).unwrap();
     let cmd = attr("command_line");
     assert!(
         cmd.ends_with(&format!(
@@ -472,10 +472,10 @@ fn provenance_records_the_run_and_each_resume() {
         )),
         "{cmd}"
     );
-    assert_eq!(attr("host"), vesica::io::lock::hostname());
+    assert_eq!(attr("host"), vesica::os::lock::hostname());
     assert_eq!(
         attr("source_revision"),
-        vesica::io::provenance::SOURCE_REVISION
+        vesica::os::provenance::SOURCE_REVISION
     );
     assert_ne!(attr("source_revision"), "", "build.rs sets it");
     let (start, end) = (attr("start_time"), attr("end_time"));
@@ -484,7 +484,7 @@ fn provenance_records_the_run_and_each_resume() {
         assert!(t.ends_with('Z') && t.as_bytes()[10] == b'T', "{t}");
     }
     assert!(start <= end);
-    let sessions: Vec<vesica::io::provenance::Session> =
+    let sessions: Vec<vesica::os::provenance::Session> =
         serde_json::from_str(&attr("sessions")).unwrap();
     assert_eq!(sessions.len(), 1);
     assert_eq!(sessions[0].threads, 1);

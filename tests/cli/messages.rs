@@ -30,7 +30,7 @@ fn integer_keys_take_integral_floats_and_messages_speak_plainly() {
     ]);
     assert_eq!(code, Some(0), "{e}");
     let f = hdf5::File::open(&out).unwrap();
-    let text = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+    let text = vesica::os::h5::read_attr_str(&f, "scene").unwrap();
     assert!(text.contains("sweeps = 1000\n"), "{text}");
     drop(f);
     let floats = write_scene(

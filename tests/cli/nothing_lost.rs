@@ -254,14 +254,14 @@ fn item12_checkpoint_fields_are_range_checked_after_the_checksum() {
     let out = d.path().join("h.h5");
     let o = vesica()
         .args(["run", s(&scene), "-o", s(&out), "-q"])
-        .env(vesica::io::fault::KILL_AT, "checkpoint:written#2")
+        .env(vesica::os::fault::KILL_AT, "checkpoint:written#2")
         .output()
         .unwrap();
     assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", err(&o));
     let cp = crate::common::checkpoint_of(&out);
     // Edited in its JSON form (format_version 2, still read; the run writes binary).
     let good = std::fs::read(&cp).unwrap();
-    let json = vesica::io::checkpoint::encode_json(&vesica::io::checkpoint::decode(&good).unwrap())
+    let json = vesica::format::checkpoint::encode_json(&vesica::format::checkpoint::decode(&good).unwrap())
         .unwrap();
     let body = String::from_utf8(json)
         .unwrap()
@@ -429,7 +429,7 @@ fn item15_small_promises() {
     let out = d.path().join("t.h5");
     let o = vesica()
         .args(["run", s(&small), "-o", s(&out), "-q"])
-        .env(vesica::io::fault::KILL_AT, "finish:copied@TERM")
+        .env(vesica::os::fault::KILL_AT, "finish:copied@TERM")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", err(&o));

@@ -154,7 +154,7 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
     assert!(log(dir.path()).contains("squeue -h -j 77_4 -o %L"));
     let f = hdf5::File::open(out.join("point_004.h5")).unwrap();
     assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
+        vesica::os::h5::read_attr_str(&f, "status").unwrap(),
         "complete"
     );
     assert!(!out.join("point_003.h5").exists());
@@ -165,10 +165,10 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
 
 /// The pid recorded in a point's lock file while vesica writes it.
 fn writer_pid(point: &Path) -> u32 {
-    let lock = vesica::io::lock::lock_path(point);
+    let lock = vesica::os::lock::lock_path(point);
     let t = Instant::now();
     loop {
-        if let Some(pid) = vesica::io::lock::holder(point).and_then(|h| h.pid) {
+        if let Some(pid) = vesica::os::lock::holder(point).and_then(|h| h.pid) {
             return pid;
         }
         assert!(t.elapsed().as_secs() < 30, "{} never held", lock.display());
@@ -217,7 +217,7 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
     assert!(text(&o).contains("SIGUSR1 to vesica"), "{}", text(&o));
     let f = hdf5::File::open(&point).unwrap();
     assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
+        vesica::os::h5::read_attr_str(&f, "status").unwrap(),
         "interrupted"
     );
     drop(f);

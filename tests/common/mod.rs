@@ -118,7 +118,7 @@ pub fn s(p: &Path) -> &str {
 /// The `status` attribute of a vesica file: running, interrupted or complete.
 pub fn status_of(file: &Path) -> String {
     let f = hdf5::File::open(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-    vesica::io::h5::read_attr_str(&f, "status").unwrap()
+    vesica::os::h5::read_attr_str(&f, "status").unwrap()
 }
 
 /// Status "failed" with a one-line `failure` naming the file: a run stopped cleanly on
@@ -126,7 +126,7 @@ pub fn status_of(file: &Path) -> String {
 pub fn assert_failed(file: &Path) {
     assert_eq!(status_of(file), "failed");
     let f = hdf5::File::open(file).unwrap();
-    let why = vesica::io::h5::read_attr_str(&f, "failure").unwrap();
+    let why = vesica::os::h5::read_attr_str(&f, "failure").unwrap();
     assert!(!why.is_empty() && !why.contains('\n'), "{why}");
 }
 

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 use vesica::analysis::{analyze, Report, RunInfo};
-use vesica::io::analysis::{analyze_file, read_report};
+use vesica::format::analysis::{analyze_file, read_report};
 use vesica::mesh::{Mesh, Vec3};
 
 /// A child run spawned while another test has an HDF5 file open here would inherit its
@@ -233,7 +233,7 @@ fn noisy_shell_is_crumpled() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bare.h5");
     hdf5::File::create(&path).unwrap();
-    vesica::io::analysis::write_report(&path, &r).unwrap();
+    vesica::format::analysis::write_report(&path, &r).unwrap();
     assert_eq!(read_report(&path, 0).unwrap(), r);
 }
 
@@ -323,7 +323,7 @@ fn annealed_file_round_trip() {
         assert_eq!(g.dataset("dihedral_counts").unwrap().shape(), vec![180]);
         assert!(g.attr("theta_c_deg").is_err(), "None fields are left out");
         // The run's own records are untouched.
-        let status = vesica::io::h5::read_attr_str(&f, "status").unwrap();
+        let status = vesica::os::h5::read_attr_str(&f, "status").unwrap();
         assert_eq!(status, "complete");
     }
 

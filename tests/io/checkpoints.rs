@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use crate::common::*;
-use vesica::io::checkpoint;
+use vesica::format::checkpoint;
 
 /// One test at a time (children inherit the HDF5 files this process has open).
 static SERIAL: Serial = Serial::new();
@@ -74,7 +74,7 @@ fn run_at(args: &[&str], at: &str) -> std::process::Output {
     vesica()
         .args(args)
         .arg("-q")
-        .env(vesica::io::fault::KILL_AT, at)
+        .env(vesica::os::fault::KILL_AT, at)
         .output()
         .unwrap()
 }

@@ -12,7 +12,7 @@ use crate::common::{assert_same_datasets, s, status_of, vesica, write_scene, Ser
 /// Runs here spawn children; one test at a time keeps the machine's two cores for them.
 static SERIAL: Serial = Serial::new();
 
-/// The steps of the finish, in order ([`vesica::io::finish`]).
+/// The steps of the finish, in order ([`vesica::format::writer::finish`]).
 pub const FINISH_POINTS: [&str; 8] = [
     "finish:running-closed",
     "finish:start",
@@ -83,7 +83,7 @@ pub fn vesica_at(args: &[&str], kill: Option<&str>) -> Output {
     let mut c = vesica();
     c.args(args);
     if let Some(k) = kill {
-        c.env(vesica::io::fault::KILL_AT, k);
+        c.env(vesica::os::fault::KILL_AT, k);
     }
     c.output().expect("run vesica")
 }

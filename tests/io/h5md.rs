@@ -1,4 +1,4 @@
-//! The H5MD view (`vesica::io::h5md::add_h5md_view`) of a tempering run made here:
+//! The H5MD view (`vesica::format::h5md::add_h5md_view`) of a tempering run made here:
 //! the vesica layout stays bit for bit as it was, the view is replaced whole when added
 //! again, and python/tests/check_h5md.py checks it against the H5MD 1.1 rules with
 //! h5py (and MDAnalysis where installed). The Python part is skipped, with a message,
@@ -7,7 +7,7 @@
 use crate::common::*;
 use std::path::Path;
 
-use vesica::io::h5md::{add_h5md_view, remove_h5md_view, H5MD_GROUPS};
+use vesica::format::h5md::{add_h5md_view, remove_h5md_view, H5MD_GROUPS};
 
 /// One at a time: a child spawned by one test would inherit HDF5 files (and their
 /// locks) that another test has open in this process.

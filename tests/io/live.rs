@@ -109,7 +109,7 @@ fn an_interrupted_swmr_run_is_marked_and_resumes() {
     );
     let f = hdf5::File::open(&out).unwrap();
     assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
+        vesica::os::h5::read_attr_str(&f, "status").unwrap(),
         "interrupted"
     );
     drop(f);

@@ -171,7 +171,7 @@ fn a_swmr_run_killed_hard_opens_read_only_and_resumes_by_itself() {
     let mut child = spawn_run(&scene, &h5, Duration::from_millis(200));
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    if !vesica::io::swmr::is_marked(&h5) {
+    if !vesica::format::swmr::is_marked(&h5) {
         eprintln!("the run ended before the kill; nothing to recover");
         return;
     }
@@ -204,7 +204,7 @@ fn a_swmr_run_killed_hard_opens_read_only_and_resumes_by_itself() {
         "a reader wrote to the killed file"
     );
     assert!(
-        vesica::io::swmr::is_marked(&h5),
+        vesica::format::swmr::is_marked(&h5),
         "readers leave the mark to resume"
     );
     // Recovered by `vesica resume` alone, with no hdf5-tools on the PATH.

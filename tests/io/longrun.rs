@@ -120,8 +120,8 @@ fn assert_timestamped(lines: &[String]) {
     }
 }
 
-fn kept_checkpoint(out: &Path) -> vesica::io::checkpoint::Checkpoint {
-    vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap()
+fn kept_checkpoint(out: &Path) -> vesica::format::checkpoint::Checkpoint {
+    vesica::format::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap()
 }
 
 #[test]
@@ -282,7 +282,7 @@ fn sigusr1_writes_a_checkpoint_and_the_run_goes_on_bitwise() {
         assert!(at > 0 && at < sweeps, "{line}");
         if let Some(bytes) = taken {
             // Unless a periodic checkpoint replaced it between the line and the read.
-            let cp = vesica::io::checkpoint::decode(&bytes).unwrap();
+            let cp = vesica::format::checkpoint::decode(&bytes).unwrap();
             assert!(cp.done >= at, "{} < {at}", cp.done);
         }
         assert_same_datasets(&whole, &out, "after SIGUSR1");
@@ -322,9 +322,9 @@ fn extend_continues_a_constant_temperature_run_bitwise() {
         "run(200) + extend(150) + extend(250) vs run(600)",
     );
     let f = hdf5::File::open(&out).unwrap();
-    let stored = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+    let stored = vesica::os::h5::read_attr_str(&f, "scene").unwrap();
     let g = hdf5::File::open(&whole).unwrap();
-    assert_eq!(stored, vesica::io::h5::read_attr_str(&g, "scene").unwrap());
+    assert_eq!(stored, vesica::os::h5::read_attr_str(&g, "scene").unwrap());
     assert!(f.link_exists("h5md") && !f.link_exists("analysis"));
     drop((f, g));
     run_ok(&["energy", s(&out)]);

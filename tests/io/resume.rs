@@ -62,7 +62,7 @@ fn resume_after_sigkill_matches_an_uninterrupted_run() {
     // A complete run at constant temperatures keeps the end of its sampling (for
     // `vesica resume --extend`).
     let kept =
-        vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&whole)).unwrap()).unwrap();
+        vesica::format::checkpoint::decode(&std::fs::read(checkpoint_of(&whole)).unwrap()).unwrap();
     assert_eq!(kept.done, 3000);
     // Kill at several moments spread over the run.
     let mut resumed = 0;
@@ -81,7 +81,7 @@ fn resume_after_sigkill_matches_an_uninterrupted_run() {
         assert!(!steps.is_empty() && steps[0] == 0);
         drop(f);
         let status =
-            vesica::io::h5::read_attr_str(&hdf5::File::open(&out).unwrap(), "status").unwrap();
+            vesica::os::h5::read_attr_str(&hdf5::File::open(&out).unwrap(), "status").unwrap();
         if status != "complete" {
             run_ok(&["resume", out.to_str().unwrap(), "-q", "--threads", "1"]);
             resumed += 1;
@@ -121,7 +121,7 @@ fn sigint_checkpoints_exits_130_and_resumes_identically() {
     );
     let f = hdf5::File::open(&out).unwrap();
     assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
+        vesica::os::h5::read_attr_str(&f, "status").unwrap(),
         "interrupted"
     );
     drop(f);
@@ -194,9 +194,9 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
         String::from_utf8_lossy(&o.stderr)
     );
     // From another scene: same structure, other seed, sealed with a valid checksum.
-    let mut other = vesica::io::checkpoint::decode(&good).unwrap();
+    let mut other = vesica::format::checkpoint::decode(&good).unwrap();
     other.scene = other.scene.replacen("seed = 5", "seed = 6", 1);
-    std::fs::write(&cp, vesica::io::checkpoint::encode(&other).unwrap()).unwrap();
+    std::fs::write(&cp, vesica::format::checkpoint::encode(&other).unwrap()).unwrap();
     let o = vesica()
         .args(["resume", out.to_str().unwrap()])
         .output()
@@ -212,7 +212,7 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
         &good,
         format!(
             "\"format_version\":{}",
-            vesica::io::checkpoint::FORMAT_VERSION
+            vesica::format::checkpoint::FORMAT_VERSION
         )
         .as_bytes(),
         b"\"format_version\":99",
@@ -242,7 +242,7 @@ fn sigusr1_while_the_scene_is_read_is_not_fatal() {
     let out = dir.path().join("usr1.h5");
     let o = vesica()
         .args(["run", s(&scene), "-o", s(&out), "-q"])
-        .env(vesica::io::fault::KILL_AT, "scene:reading@USR1")
+        .env(vesica::os::fault::KILL_AT, "scene:reading@USR1")
         .output()
         .unwrap();
     assert_eq!(

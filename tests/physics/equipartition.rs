@@ -8,7 +8,7 @@ use vesica::mesh::Mesh;
 use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, Model, SeungNelson, Uniform};
 use vesica::sampler::Chain;
-use vesica::setup::stream;
+use vesica::rng::stream;
 use vesica::state::Shell;
 
 #[test]

@@ -12,7 +12,7 @@ use vesica::mesh::{Mesh, Vec3};
 use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, BendLaw, Critical, Material, Model, SeungNelson, Term, Uniform};
 use vesica::sampler::Chain;
-use vesica::setup::stream;
+use vesica::rng::stream;
 use vesica::state::Shell;
 
 type SmoothModel = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;

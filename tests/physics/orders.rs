@@ -26,7 +26,8 @@ use vesica::mesh::{Mesh, Vec3};
 use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, Displacement, LineTension, Model, SeungNelson, Typed, Uniform};
 use vesica::sampler::Chain;
-use vesica::setup::{place_types, stream, TypeInfo};
+use vesica::rng::stream;
+use vesica::setup::{place_types, TypeInfo};
 use vesica::state::Shell;
 
 type SnModel = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;

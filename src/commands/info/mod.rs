@@ -15,9 +15,9 @@ use std::process::ExitCode;
 use serde::Serialize;
 
 use crate::error::{InputError, RunError};
-use crate::io::h5::read_attr_str;
-use crate::io::provenance::{self, Provenance};
-use crate::io::reader::VesicaFile;
+use crate::os::h5::read_attr_str;
+use crate::os::provenance::{self, Provenance};
+use crate::format::reader::VesicaFile;
 use crate::model::TERM_NAMES;
 
 /// Name-value pairs kept in order, written to JSON as an object (`{"stretch": 1e-3}`).
@@ -145,17 +145,17 @@ fn attr<T: hdf5::H5Type>(loc: &hdf5::Location, name: &str) -> Option<T> {
 fn utc_mtime(path: &Path) -> Option<String> {
     let t = std::fs::metadata(path).ok()?.modified().ok()?;
     let secs = t.duration_since(std::time::UNIX_EPOCH).ok()?.as_secs() as i64;
-    Some(crate::io::lock::utc_string(secs))
+    Some(crate::os::lock::utc_string(secs))
 }
 
 fn checkpoint_info(path: PathBuf) -> Option<CheckpointInfo> {
-    let read = crate::io::checkpoint::read(&path);
+    let read = crate::format::checkpoint::read(&path);
     describe_checkpoint(path, &read)
 }
 
 fn describe_checkpoint(
     path: PathBuf,
-    read: &Result<crate::io::checkpoint::Checkpoint, InputError>,
+    read: &Result<crate::format::checkpoint::Checkpoint, InputError>,
 ) -> Option<CheckpointInfo> {
     if !path.exists() {
         return None;
@@ -231,7 +231,7 @@ fn slots(f: &VesicaFile, complete: bool, n: f64, r: usize) -> Vec<SlotInfo> {
         .map(|k| {
             let analysis = f
                 .file
-                .group(&format!("analysis/{}", crate::io::analysis::group_name(k)))
+                .group(&format!("analysis/{}", crate::format::analysis::group_name(k)))
                 .ok();
             SlotInfo {
                 slot: k,
@@ -276,7 +276,7 @@ fn scene_info(f: &VesicaFile) -> Result<(SceneInfo, Option<PathBuf>), InputError
     let bend = read_attr_str(root, "bend").unwrap_or_default();
     let checkpoint = scene
         .as_ref()
-        .map(|s| crate::io::checkpoint::path_for(&f.path, s.output.checkpoint.as_deref()));
+        .map(|s| crate::format::checkpoint::path_for(&f.path, s.output.checkpoint.as_deref()));
     let info = SceneInfo {
         mesh: [need_i("mesh_p")?, need_i("mesh_q")?],
         n_vertices: need_i("n_vertices")?,
@@ -336,7 +336,7 @@ fn next_step(
                 .join(" and ")
         ),
         ("complete", None) => {
-            let xdmf = crate::io::xdmf::xdmf_path(file);
+            let xdmf = crate::format::xdmf::xdmf_path(file);
             let view = if xdmf.exists() {
                 format!("view it in ParaView with {}", provenance::shell_quote(&xdmf.display().to_string()))
             } else {
@@ -354,8 +354,8 @@ fn next_step(
 /// A file HDF5 keeps locked while another process writes it: what the lock file and
 /// the checkpoint (at its default place, `OUT.h5.checkpoint`) say.
 fn while_written(path: &Path, writer: Option<Writer>) -> Info {
-    let cp_path = crate::io::checkpoint::path_for(path, None);
-    let read = crate::io::checkpoint::read(&cp_path);
+    let cp_path = crate::format::checkpoint::path_for(path, None);
+    let read = crate::format::checkpoint::read(&cp_path);
     let sweeps_total = read.as_ref().ok().and_then(|c| {
         let name = PathBuf::from(format!("{}:scene", cp_path.display()));
         Some(
@@ -394,7 +394,7 @@ fn while_written(path: &Path, writer: Option<Writer>) -> Info {
 
 /// Everything `vesica info` reports about `path`.
 pub fn gather(path: &Path) -> Result<Info, InputError> {
-    let writer = crate::io::lock::holder(path).map(|h| Writer {
+    let writer = crate::os::lock::holder(path).map(|h| Writer {
         pid: h.pid,
         host: h.host,
         since: h.since,
@@ -405,9 +405,9 @@ pub fn gather(path: &Path) -> Result<Info, InputError> {
         Err(_) => return Ok(while_written(path, writer)),
     };
     let (scene, cp_path) = scene_info(&f)?;
-    let complete = f.status == "complete";
+    let complete = f.status == crate::format::Status::Complete;
     let n = scene.n_vertices.max(1) as f64;
-    let rows = crate::io::h5::stored_rows(&f.file).ok();
+    let rows = crate::os::h5::stored_rows(&f.file).ok();
     let sweeps_done = if complete {
         f.file
             .group("final")
@@ -432,7 +432,7 @@ pub fn gather(path: &Path) -> Result<Info, InputError> {
         })
     });
     let has_provenance = f.file.attr("sessions").is_ok() || f.file.attr("command_line").is_ok();
-    let next = next_step(path, &f.status, &writer, checkpoint.as_ref());
+    let next = next_step(path, f.status.as_str(), &writer, checkpoint.as_ref());
     Ok(Info {
         file: path.to_path_buf(),
         writer,
@@ -452,7 +452,7 @@ pub fn gather(path: &Path) -> Result<Info, InputError> {
         wall_seconds: complete.then(|| attr(&f.file, "wall_seconds")).flatten(),
         provenance: has_provenance.then(|| provenance::read(&f.file)),
         scene: Some(scene),
-        status: f.status.clone(),
+        status: f.status.as_str().to_string(),
         next,
         failure: read_attr_str(&f.file, "failure").ok(),
     })

@@ -35,7 +35,7 @@ impl std::fmt::Display for Info {
         };
         writeln!(s, "{}: {status}", self.file.display())?;
         if let Some(w) = &self.writer {
-            let h = crate::io::lock::Holder {
+            let h = crate::os::lock::Holder {
                 pid: w.pid,
                 host: w.host.clone(),
                 since: w.since.clone(),

@@ -94,8 +94,8 @@ fn resume_and_energy_on_an_hdf5_file_that_is_not_a_vesica_file() {
     {
         let _h5 = h5_here();
         let f = hdf5::File::create(&other).unwrap();
-        vesica::io::h5::attr_str(&f, "format", "netcdf4").unwrap();
-        vesica::io::h5::attr_str(&f, "status", "interrupted").unwrap();
+        vesica::os::h5::attr_str(&f, "format", "netcdf4").unwrap();
+        vesica::os::h5::attr_str(&f, "status", "interrupted").unwrap();
     }
     check_broken_file("an HDF5 file of another format", &other);
 }
@@ -122,7 +122,7 @@ fn resume_and_energy_on_an_unfinished_file_without_checkpoint() {
     {
         let _h5 = h5_here();
         let f = hdf5::File::open_rw(&out).unwrap();
-        vesica::io::h5::attr_str(&f, "status", "interrupted").unwrap();
+        vesica::os::h5::attr_str(&f, "status", "interrupted").unwrap();
     }
     check_broken_file("an interrupted vesica file without its checkpoint", &out);
 }

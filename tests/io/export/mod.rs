@@ -1,4 +1,4 @@
-//! `vesica::io::export`: a small two-slot run made through the CLI, exported to VTK
+//! `vesica::export`: a small two-slot run made through the CLI, exported to VTK
 //! (.vtp, .vtu, legacy .vtk, .pvd), PLY and XDMF, then every written file read back with
 //! the parsers of this folder (written here, independent of the exporter) and compared
 //! with the HDF5 datasets read with the hdf5 crate: coordinates bit for bit, triangles
@@ -53,18 +53,18 @@ frame_every = 75
 /// this folder run one at a time.
 static SERIAL: Serial = Serial::new();
 
-/// `vesica::io::export::export` with `--encoding ascii` for VTK and PLY (the text these
+/// `vesica::export::export` with `--encoding ascii` for VTK and PLY (the text these
 /// tests parse; binary is the default since, checked through meshio in `readers`).
 pub(super) fn export_ascii(
     h5: &Path,
-    format: vesica::io::export::Format,
+    format: vesica::export::Format,
     out: &Path,
     slot: usize,
     frame: Option<i64>,
     all: bool,
     force: bool,
 ) -> Result<Vec<PathBuf>, vesica::error::InputError> {
-    use vesica::io::export::{export_with, Encoding, Format, Options};
+    use vesica::export::{export_with, Encoding, Format, Options};
     let opts = match format {
         Format::Vtk | Format::Ply => Options {
             encoding: Some(Encoding::Ascii),

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use super::export_ascii as export;
 use super::outside_readers::meshio_check;
 use super::*;
-use vesica::io::export::Format;
+use vesica::export::Format;
 
 // ---------------------------------------------------------------------------------
 // A small PLY reader (ASCII 1.0)

@@ -9,7 +9,7 @@ use super::export_ascii as export;
 use super::ply::read_ply;
 use super::vtk::read_vtp;
 use super::*;
-use vesica::io::export::Format;
+use vesica::export::Format;
 
 #[test]
 fn bad_files_and_bad_indices_are_one_line_refusals_that_write_nothing() {
@@ -49,7 +49,7 @@ fn bad_files_and_bad_indices_are_one_line_refusals_that_write_nothing() {
     let other2 = dir.path().join("other2.h5");
     {
         let f = hdf5::File::create(&other2).unwrap();
-        vesica::io::h5::attr_str(&f, "format", "something-else").unwrap();
+        vesica::os::h5::attr_str(&f, "format", "something-else").unwrap();
     }
     refused(
         e(&other2, Format::Vtk, &out, 0, None, false),
@@ -135,7 +135,7 @@ fn bad_files_and_bad_indices_are_one_line_refusals_that_write_nothing() {
     let running = copy_run(&h5, dir.path(), "running.h5");
     {
         let f = hdf5::File::open_rw(&running).unwrap();
-        vesica::io::h5::attr_str(&f, "status", "running").unwrap();
+        vesica::os::h5::attr_str(&f, "status", "running").unwrap();
     }
     refused(
         e(&running, Format::Vtk, &out, 0, None, false),

@@ -8,7 +8,7 @@ use super::export_ascii as export;
 use super::outside_readers::{meshio_check, python_xml_check};
 use super::xml::parse_xml;
 use super::*;
-use vesica::io::export::Format;
+use vesica::export::Format;
 
 pub(super) fn read_vtp(file: &Path) -> Parsed {
     read_vtk_xml(file, false)

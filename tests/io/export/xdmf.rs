@@ -1,4 +1,4 @@
-//! The XDMF description (`vesica::io::xdmf`): every frame and final state named by
+//! The XDMF description (`vesica::format::xdmf`): every frame and final state named by
 //! datasets that exist, with the dims and types they have; of a file being written, only
 //! its complete frames; and ParaView's own reader on it, where pvpython is installed.
 
@@ -7,7 +7,7 @@ use std::path::Path;
 use super::outside_readers::python_xml_check;
 use super::xml::{parse_xml, Node};
 use super::*;
-use vesica::io::export::{export, Format};
+use vesica::export::{export, Format};
 
 /// An HDF reference of the description: file, dataset, dims, Xdmf number type.
 #[derive(Debug)]
@@ -210,7 +210,7 @@ fn xdmf_names_every_frame_and_final_state_by_existing_datasets() {
     let sub = dir.path().join("views");
     std::fs::create_dir(&sub).unwrap();
     let other = sub.join("v.xdmf");
-    vesica::io::xdmf::write_xdmf(&h5, &other).unwrap();
+    vesica::format::xdmf::write_xdmf(&h5, &other).unwrap();
     check_xdmf(&other, &h5, "../run.h5", &t, t.k());
     // Nothing was copied: the description is small next to the data it names.
     let size = std::fs::metadata(&xdmf).unwrap().len();
@@ -245,7 +245,7 @@ fn xdmf_of_a_file_being_written_names_only_complete_frames() {
         f.unlink("mesh/defect_flag").unwrap();
     }
     let xdmf = dir.path().join("live.xdmf");
-    vesica::io::xdmf::write_xdmf(&live, &xdmf).unwrap();
+    vesica::format::xdmf::write_xdmf(&live, &xdmf).unwrap();
     let root = parse_xml(&std::fs::read_to_string(&xdmf).unwrap());
     let grids = root.one("Domain").all("Grid");
     assert_eq!(grids.len(), t.r, "no final collection without /final");
@@ -263,10 +263,10 @@ fn xdmf_of_a_file_being_written_names_only_complete_frames() {
     // Refusals: not a vesica file, a missing file, a directory as the output.
     let txt = dir.path().join("x.h5");
     std::fs::write(&txt, "not hdf5").unwrap();
-    let r = vesica::io::xdmf::write_xdmf(&txt, &dir.path().join("x.xdmf"));
+    let r = vesica::format::xdmf::write_xdmf(&txt, &dir.path().join("x.xdmf"));
     let msg = r.unwrap_err().to_string();
     assert!(msg.starts_with(&txt.display().to_string()), "{msg}");
-    let r = vesica::io::xdmf::write_xdmf(&h5, dir.path());
+    let r = vesica::format::xdmf::write_xdmf(&h5, dir.path());
     assert!(r.unwrap_err().to_string().contains("directory"));
     assert!(!dir.path().join("x.xdmf").exists());
 }
@@ -289,7 +289,7 @@ fn paraview_reads_the_xdmf_description() {
     let h5 = make_run(dir.path());
     let t = Truth::read(&h5);
     let xdmf = dir.path().join("run.xdmf");
-    vesica::io::xdmf::write_xdmf(&h5, &xdmf).unwrap();
+    vesica::format::xdmf::write_xdmf(&h5, &xdmf).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("python/tests/pv_dump_xdmf.py");
     let o = crate::common::command("pvpython")
         .args(["--force-offscreen-rendering"])

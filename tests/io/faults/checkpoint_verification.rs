@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::{fixture, Fixture, N, SLOTS, SWEEPS};
 use serde_json::{json, Value};
-use vesica::io::checkpoint::{self, Checkpoint, Expected};
+use vesica::format::checkpoint::{self, Checkpoint, Expected};
 
 fn type_counts() -> Vec<usize> {
     let soft = (0.2 * N as f64).round() as usize;

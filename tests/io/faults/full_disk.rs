@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use super::synthetic_writer::*;
 use super::{fixture, SERIAL};
 use crate::common::{assert_same_datasets, datasets, status_of};
-use vesica::io::checkpoint;
-use vesica::io::writer::Writer;
+use vesica::format::checkpoint;
+use vesica::format::writer::Writer;
 
 /// A tiny tmpfs, unmounted on drop; None (and a message) where mounting is impossible.
 struct Tmpfs {
@@ -46,7 +46,7 @@ impl Tmpfs {
             .unwrap();
         let block = vec![0xa5u8; 4096];
         loop {
-            let free = vesica::io::fault::free_bytes(self.path()).unwrap();
+            let free = vesica::os::fault::free_bytes(self.path()).unwrap();
             if free <= leave {
                 break;
             }
@@ -179,7 +179,7 @@ fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
     // A clean stop on an error says so (issue 21, item 10): "failed", and why.
     crate::common::assert_failed(&out);
     let f = hdf5::File::open(&out).unwrap();
-    let stored = vesica::io::h5::stored_rows(&f).unwrap();
+    let stored = vesica::os::h5::stored_rows(&f).unwrap();
     assert!(!f.link_exists("final"));
     drop(f);
     let c = checkpoint::read(&cp).unwrap();
@@ -249,7 +249,7 @@ fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
     crate::common::assert_failed(&out);
     let f = hdf5::File::open(&out).unwrap();
     // Everything sent before the failed checkpoint was flushed.
-    assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);
+    assert_eq!(vesica::os::h5::stored_rows(&f).unwrap(), rows);
 }
 
 #[test]
@@ -287,7 +287,7 @@ fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
         assert_eq!(status_of(&out), "running");
         let f = hdf5::File::open(&out).unwrap();
         assert!(!f.link_exists("final"));
-        assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);
+        assert_eq!(vesica::os::h5::stored_rows(&f).unwrap(), rows);
         drop(f);
         let c = checkpoint::read(&cp).unwrap();
         assert_eq!(c.done, 55);

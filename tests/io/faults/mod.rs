@@ -77,16 +77,16 @@ fn fixture() -> &'static Fixture {
         let cp_path = crate::common::checkpoint_of(&out);
         // The run writes the binary checkpoint; the edits of the corpus are made to its
         // JSON form (format_version 2, still read), whose fields have names.
-        let written = vesica::io::checkpoint::read(&cp_path).unwrap();
+        let written = vesica::format::checkpoint::read(&cp_path).unwrap();
         assert_eq!(
             written.format_version,
-            vesica::io::checkpoint::FORMAT_VERSION
+            vesica::format::checkpoint::FORMAT_VERSION
         );
-        let bytes = vesica::io::checkpoint::encode_json(&written).unwrap();
+        let bytes = vesica::format::checkpoint::encode_json(&written).unwrap();
         std::fs::write(&cp_path, &bytes).unwrap();
         let f = hdf5::File::open(&out).unwrap();
-        let scene = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
-        let stored = vesica::io::h5::stored_rows(&f).unwrap();
+        let scene = vesica::os::h5::read_attr_str(&f, "scene").unwrap();
+        let stored = vesica::os::h5::stored_rows(&f).unwrap();
         drop(f);
         Fixture {
             _dir: dir,

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use super::SERIAL;
-use vesica::io::lock::{self, OutputLock};
+use vesica::os::lock::{self, OutputLock};
 
 /// Not a test of its own: the child process of `a_lock_held_by_another_process_...`.
 /// Takes the lock named by VESICA_FAULTS_LOCK, says so, and waits to be killed.

@@ -5,8 +5,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use super::fixture;
-use vesica::io::checkpoint::{self, Checkpoint};
-use vesica::io::writer::{Final, Frame, RunInfo, Sample, Writer};
+use vesica::format::checkpoint::{self, Checkpoint};
+use vesica::format::writer::{Final, Frame, RunInfo, Sample, Writer};
 use vesica::model::Energies;
 
 pub(super) const R: usize = 2;

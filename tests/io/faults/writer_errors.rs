@@ -5,8 +5,8 @@
 use super::synthetic_writer::*;
 use super::{fixture, SERIAL};
 use crate::common::{datasets, status_of};
-use vesica::io::checkpoint;
-use vesica::io::writer::Writer;
+use vesica::format::checkpoint;
+use vesica::format::writer::Writer;
 
 #[test]
 fn a_directory_in_the_way_of_the_checkpoint_is_reported_at_the_first_write() {
@@ -37,7 +37,7 @@ fn a_directory_in_the_way_of_the_checkpoint_is_reported_at_the_first_write() {
     // A clean stop on an error says so (issue 21, item 10): "failed", and why.
     crate::common::assert_failed(&out);
     let f = hdf5::File::open(&out).unwrap();
-    assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), (1, 1));
+    assert_eq!(vesica::os::h5::stored_rows(&f).unwrap(), (1, 1));
     drop(f);
     // With nothing to resume from, the driver discards the file it created.
     std::fs::remove_file(&out).unwrap();
@@ -88,7 +88,7 @@ fn a_failed_hdf5_write_freezes_the_file_at_its_last_flush() {
     // The file is as at its last flush: it opens, every dataset reads.
     assert_eq!(status_of(&out), "running");
     let f = hdf5::File::open(&out).unwrap();
-    let stored = vesica::io::h5::stored_rows(&f).unwrap();
+    let stored = vesica::os::h5::stored_rows(&f).unwrap();
     drop(f);
     assert_no_reserve_left(&out);
     // Frozen at the failure: the rows sent after the last flush never reached the

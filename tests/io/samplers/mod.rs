@@ -226,7 +226,7 @@ fn interrupt_after(scene: &Path, out: &Path, min_done: u64, sig: &str) -> Option
             panic!("the run ended ({status}) before a checkpoint at {min_done} sweeps");
         }
         if let Ok(bytes) = std::fs::read(&cp) {
-            if vesica::io::checkpoint::decode(&bytes).is_ok_and(|c| c.done >= min_done) {
+            if vesica::format::checkpoint::decode(&bytes).is_ok_and(|c| c.done >= min_done) {
                 break;
             }
         }

@@ -156,10 +156,10 @@ fn ladder_run(temps: [f64; 3], rule: &Rule) -> Vec<[(f64, f64); 2]> {
         .map(|r| Walker {
             x: 0,
             lambda: LAMBDA[r],
-            rng: vesica::setup::stream(99, r as u64 + 1),
+            rng: vesica::rng::stream(99, r as u64 + 1),
         })
         .collect();
-    let mut t = Tempering::new(chains, temps.to_vec(), vesica::setup::stream(99, 0));
+    let mut t = Tempering::new(chains, temps.to_vec(), vesica::rng::stream(99, 0));
     let (sweeps, batches) = (100_000u64, 25usize);
     let mut sums = vec![[vec![0.0f64; batches], vec![0.0f64; batches]]; 3];
     for n in 0..sweeps {

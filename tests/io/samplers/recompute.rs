@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use vesica::io::reader::{Configuration, Stored, VesicaFile};
+use vesica::format::reader::{Configuration, Stored, VesicaFile};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::scene::Scene;
 

@@ -88,7 +88,7 @@ base = "base.toml"
     // An incomplete file without a checkpoint is removed and run again.
     let p = whole.join("point_000.h5");
     let wall = attr_f64(&p, "wall_seconds");
-    vesica::io::h5::attr_str(&hdf5::File::open_rw(&p).unwrap(), "status", "running").unwrap();
+    vesica::os::h5::attr_str(&hdf5::File::open_rw(&p).unwrap(), "status", "running").unwrap();
     let rep = run_sweep(&file, &whole, None, 1, false).unwrap();
     assert_eq!(rep.points[0].action, Action::Ran);
     assert_eq!(status_of(&p), "complete");
@@ -269,8 +269,8 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
     let t = Instant::now();
     // Running, with the checkpoint a run writes as it starts.
     while !points.iter().all(|p| {
-        vesica::io::lock::holder(p).and_then(|h| h.pid).is_some()
-            && vesica::io::checkpoint::read(&crate::common::checkpoint_of(p)).is_ok()
+        vesica::os::lock::holder(p).and_then(|h| h.pid).is_some()
+            && vesica::format::checkpoint::read(&crate::common::checkpoint_of(p)).is_ok()
     }) {
         assert!(t.elapsed().as_secs() < 30, "the points never started");
         std::thread::sleep(std::time::Duration::from_millis(10));
@@ -278,7 +278,7 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
     let before: Vec<u64> = points
         .iter()
         .map(|p| {
-            vesica::io::checkpoint::read(&crate::common::checkpoint_of(p))
+            vesica::format::checkpoint::read(&crate::common::checkpoint_of(p))
                 .unwrap()
                 .done
         })
@@ -297,7 +297,7 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
     // Both checkpoints are on disk, at the sweeps the line names or later: a point
     // may take the request made again for the other and checkpoint twice.
     for (i, p) in points.iter().enumerate() {
-        let cp = vesica::io::checkpoint::read(&crate::common::checkpoint_of(p)).unwrap();
+        let cp = vesica::format::checkpoint::read(&crate::common::checkpoint_of(p)).unwrap();
         let what = format!(
             "point {i} (material.fvk={}) at sweep ",
             ["50.0", "800.0"][i]

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use vesica::error::RunError;
-use vesica::io::h5::read_attr_str;
+use vesica::os::h5::read_attr_str;
 use vesica::sweep;
 
 mod across_processes;

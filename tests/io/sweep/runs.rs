@@ -91,7 +91,7 @@ fn a_grid_runs_every_point_writes_the_summary_and_then_skips() {
         assert!(row[11].parse::<f64>().unwrap() > 0.0);
         // The analysis `vesica analyze` gives the point's file, which now holds
         // /analysis: asphericity, reduced volume, facet counts and class, exactly.
-        let stored = vesica::io::analysis::read_report(&out.join(&row[4]), 0).unwrap();
+        let stored = vesica::format::analysis::read_report(&out.join(&row[4]), 0).unwrap();
         assert_eq!(row[12].parse::<f64>().unwrap(), stored.asphericity);
         assert_eq!(row[13].parse::<f64>().unwrap(), stored.reduced_volume);
         assert_eq!(row[14], stored.facet_count.to_string());

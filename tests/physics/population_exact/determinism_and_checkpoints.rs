@@ -7,7 +7,7 @@ use super::*;
 use crate::tempering_exact::{T_COLD, T_HOT};
 use vesica::sampler::schedule::ScheduleKind;
 use vesica::sampler::{Population, PopulationState, Schedule, StepRecord};
-use vesica::setup::stream;
+use vesica::rng::stream;
 
 #[derive(Debug, PartialEq)]
 struct Trace {

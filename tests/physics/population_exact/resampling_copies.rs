@@ -4,7 +4,7 @@
 
 use vesica::sampler::population::copies;
 use vesica::sampler::Resampling;
-use vesica::setup::stream;
+use vesica::rng::stream;
 
 #[test]
 fn resampling_keeps_r_and_is_unbiased() {

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::opts;
 use vesica::sampler::{Chain, Population, PopulationState, Resampling, Respawn, CLONE_BASE};
-use vesica::setup::stream;
+use vesica::rng::stream;
 
 /// A chain whose energy the test sets; `id` is inherited by clones.
 #[derive(Clone, Debug)]

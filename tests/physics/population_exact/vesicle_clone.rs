@@ -2,7 +2,7 @@
 //! continues on the stream it is given.
 
 use vesica::sampler::{Chain, Respawn, CLONE_BASE};
-use vesica::setup::stream;
+use vesica::rng::stream;
 
 #[test]
 fn vesicle_clone_copies_the_whole_chain_and_continues_on_its_own_stream() {

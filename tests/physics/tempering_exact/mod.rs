@@ -28,7 +28,7 @@ use std::sync::OnceLock;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use vesica::sampler::Chain;
-use vesica::setup::stream;
+use vesica::rng::stream;
 
 mod boltzmann_sampling;
 mod determinism;

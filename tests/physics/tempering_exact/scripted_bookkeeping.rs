@@ -5,7 +5,7 @@
 use rand::Rng;
 use vesica::sampler::tempering::Heading;
 use vesica::sampler::{Chain, Tempering};
-use vesica::setup::stream;
+use vesica::rng::stream;
 
 /// A chain whose energy the test sets; it records the temperatures it is swept at.
 struct Scripted {

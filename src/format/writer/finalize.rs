@@ -1,10 +1,10 @@
 //! The final records (/final, /quench, /exchange, /best, /population), written by the
-//! finish stage ([`crate::io::finish`]) into its copy of the run's file. One group per
+//! finish stage ([`crate::format::writer::finish`]) into its copy of the run's file. One group per
 //! call in [`write_final_records`]: a new group of final records is one more call there
 //! (and its size in [`final_bytes`]).
 
 use super::records::Final;
-use crate::io::h5::{attr, attr_str, write_array};
+use crate::os::h5::{attr, attr_str, write_array};
 use crate::minimize::StopCriterion;
 use crate::model::Energies;
 
@@ -65,10 +65,10 @@ impl FinalLayout {
 /// here, and its size to [`FinalLayout::final_bytes`].
 pub fn write_final_records(file: &hdf5::File, layout: &FinalLayout, f: &Final) -> hdf5::Result<()> {
     if let Some(b) = &f.best {
-        crate::io::best::write_best(file, b)?;
+        crate::format::best::write_best(file, b)?;
     }
     if let Some(p) = &f.population {
-        crate::io::best::write_population(file, p)?;
+        crate::format::best::write_population(file, p)?;
     }
     write_final_group(file, layout, f)?;
     if let Some(q) = &f.quench {

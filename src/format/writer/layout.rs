@@ -7,10 +7,11 @@ use std::time::{Duration, Instant};
 
 use super::records::RunInfo;
 use super::space::{freeze_fd, Space, RECORD_SLACK};
-use super::{Record, Shared, FORMAT, FORMAT_VERSION};
-use crate::io::checkpoint;
-use crate::io::fault::{self, describe_h5, describe_io};
-use crate::io::h5::{attr, attr_str, attr_vec, write_array, Series};
+use super::{Record, Shared};
+use crate::format::{Status, FORMAT, FORMAT_VERSION};
+use crate::format::checkpoint;
+use crate::os::fault::{self, describe_h5, describe_io};
+use crate::os::h5::{attr, attr_str, attr_vec, write_array, Series};
 use crate::model::Energies;
 
 /// Why a record was not written.
@@ -90,7 +91,7 @@ pub(super) fn write_header(file: &hdf5::File, info: &RunInfo) -> hdf5::Result<()
     attr_str(file, "format", FORMAT)?;
     attr(file, "format_version", FORMAT_VERSION)?;
     attr_str(file, "program_version", env!("CARGO_PKG_VERSION"))?;
-    attr_str(file, "status", "running")?;
+    Status::Running.write(file)?;
     attr(file, "seed", info.seed)?;
     attr_str(file, "scene", &info.scene_toml)?;
     attr(file, "n_vertices", n as i64)?;
@@ -118,7 +119,7 @@ pub(super) fn write_header(file: &hdf5::File, info: &RunInfo) -> hdf5::Result<()
     attr_str(file, "terms", &info.terms.join(","))?;
     attr_str(file, "sampler", &info.sampler)?;
     attr(file, "slots", r as i64)?;
-    crate::io::provenance::begin(file, true)?;
+    crate::os::provenance::begin(file, true)?;
 
     let g = file.create_group("mesh")?;
     let tri: Vec<i32> = mesh.triangles.iter().flatten().map(|&v| v as i32).collect();
@@ -219,7 +220,7 @@ impl FileState {
         };
         drop((s, ge, ga, fr));
         // The H5MD view over the series, growing with them from the first frame on.
-        crate::io::h5md::add_h5md_view(&file, None)?;
+        crate::format::h5md::add_h5md_view(&file, None)?;
         if swmr {
             // Readers may now open the file with h5py's swmr=True; no new objects or
             // attributes until the file is reopened for the final records.
@@ -299,9 +300,9 @@ impl FileState {
     pub(super) fn mark_failed(&mut self, why: &str) -> Result<(), Fail> {
         self.ensure(RECORD_SLACK, "marking the output failed")?;
         self.leave_swmr()?;
-        crate::io::provenance::end(self.file()?, "failed").map_err(self.h5("the provenance"))?;
+        crate::os::provenance::end(self.file()?, Status::Failed.as_str()).map_err(self.h5("the provenance"))?;
         attr_str(self.file()?, "failure", why).map_err(self.h5("the failure"))?;
-        attr_str(self.file()?, "status", "failed").map_err(self.h5("the status"))?;
+        Status::Failed.write(self.file()?).map_err(self.h5("the status"))?;
         self.flush()
     }
 
@@ -456,15 +457,15 @@ impl FileState {
                 self.last_checkpoint = Some((path, cp.done));
                 // The .xdmf beside the run, for the frames flushed so far (ParaView opens
                 // an unfinished run); a convenience: a failure leaves the run alone.
-                let xdmf = crate::io::xdmf::xdmf_path(&self.path);
-                let _ = crate::io::xdmf::write_live(self.file()?, &self.path, &xdmf);
+                let xdmf = crate::format::xdmf::xdmf_path(&self.path);
+                let _ = crate::format::xdmf::write_live(self.file()?, &self.path, &xdmf);
             }
             Record::Interrupted => {
                 self.ensure(RECORD_SLACK, "marking the output interrupted")?;
                 self.leave_swmr()?;
-                crate::io::provenance::end(self.file()?, "interrupted")
+                crate::os::provenance::end(self.file()?, Status::Interrupted.as_str())
                     .map_err(self.h5("the provenance"))?;
-                attr_str(self.file()?, "status", "interrupted").map_err(self.h5("the status"))?;
+                Status::Interrupted.write(self.file()?).map_err(self.h5("the status"))?;
                 self.flush()?;
             }
             Record::Failed(why) => self.mark_failed(&why)?,

@@ -55,7 +55,7 @@ pub struct Sample {
 }
 
 /// One row of /frames: the configuration of every slot. Not one
-/// [`crate::io::reader::Configuration`] per slot: the driver copies the chains straight
+/// [`crate::format::reader::Configuration`] per slot: the driver copies the chains straight
 /// into the (R, N, 3) and (R, N) layout of the datasets, and the writer thread pushes
 /// each as one row, with no second copy.
 pub struct Frame {
@@ -86,7 +86,7 @@ pub struct Final {
     pub wall_seconds: f64,
     pub threads: usize,
     /// `/best`: the lowest-energy configuration of the target slots (and its quench).
-    pub best: Option<crate::io::best::BestRecord>,
+    pub best: Option<crate::format::best::BestRecord>,
     /// `/population`: population annealing's steps, weights and families.
-    pub population: Option<crate::io::best::PopulationRecord>,
+    pub population: Option<crate::format::best::PopulationRecord>,
 }

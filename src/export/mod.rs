@@ -44,7 +44,7 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 use crate::error::InputError;
-use crate::io::atomic::Staged;
+use crate::os::atomic::Staged;
 
 mod names;
 mod ply;
@@ -338,7 +338,7 @@ fn export_xdmf(
         Some(_) => return Err(bad(out, "XDMF export: name the output NAME.xdmf")),
     };
     check_targets(std::slice::from_ref(&target), force)?;
-    crate::io::xdmf::write_xdmf(h5, &target)?;
+    crate::format::xdmf::write_xdmf(h5, &target)?;
     Ok(vec![target])
 }
 
@@ -357,7 +357,7 @@ fn export_xyz(
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let type_names = crate::io::h5::read_attr_str(&src.file, "type_names").unwrap_or_default();
+    let type_names = crate::os::h5::read_attr_str(&src.file, "type_names").unwrap_or_default();
     let mut configs = Vec::new();
     if all_frames {
         let frames = src.frames(slot)?;

@@ -37,7 +37,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::atomic;
+use crate::os::atomic;
 use super::best::Best;
 use crate::error::InputError;
 use crate::mc::{ChainState, MoveStats};
@@ -424,10 +424,10 @@ pub fn write_atomic(path: &Path, cp: &Checkpoint) -> std::io::Result<()> {
     atomic::write_atomically_fixed(path, |f| {
         f.write_all(&bytes)?;
         // Written, not yet renamed: a kill here keeps the previous checkpoint.
-        super::fault::kill_point("checkpoint:writing");
+        crate::os::fault::kill_point("checkpoint:writing");
         Ok(())
     })?;
-    super::fault::kill_point("checkpoint:written");
+    crate::os::fault::kill_point("checkpoint:written");
     Ok(())
 }
 
@@ -438,7 +438,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
     let text = std::fs::read(path).map_err(|e| {
         bad(format!(
             "cannot read checkpoint: {}",
-            super::fault::describe_io(&e)
+            crate::os::fault::describe_io(&e)
         ))
     })?;
     decode(&text).map_err(bad)
@@ -446,7 +446,7 @@ pub fn read(path: &Path) -> Result<Checkpoint, InputError> {
 
 /// At most ~160 characters of a parser's complaint (serde echoes values whole).
 fn clip(s: &str) -> String {
-    let s = super::fault::one_line(s);
+    let s = crate::os::fault::one_line(s);
     if s.chars().count() <= 160 {
         return s;
     }
@@ -602,7 +602,7 @@ pub struct Expected<'a> {
     /// `sampler.sweeps` of the run.
     pub sweeps: u64,
     /// Rows stored in the output: the shortest /samples and /frames dataset
-    /// ([`crate::io::h5::stored_rows`]).
+    /// ([`crate::os::h5::stored_rows`]).
     pub stored_samples: u64,
     pub stored_frames: u64,
     /// (`output.sample_every`, `output.frame_every`): when given, `samples_written` and

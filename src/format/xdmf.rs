@@ -20,9 +20,9 @@ use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::path::{Component, Path, PathBuf};
 
-use super::atomic::Staged;
-use super::h5::read_attr_str;
-use super::writer::FORMAT;
+use crate::os::atomic::Staged;
+use crate::os::h5::read_attr_str;
+use crate::format::FORMAT;
 use crate::error::InputError;
 
 fn bad(file: &Path, msg: impl std::fmt::Display) -> InputError {
@@ -48,7 +48,7 @@ struct Layout {
 
 fn read_layout(h5: &Path) -> Result<Layout, InputError> {
     std::fs::metadata(h5).map_err(|e| bad(h5, format!("cannot read: {e}")))?;
-    let (file, _) = super::reader::open_read_only(h5)
+    let (file, _) = crate::format::reader::open_read_only(h5)
         .map_err(|e| bad(h5, format!("cannot open as HDF5: {e}")))?;
     layout_of(&file, h5)
 }
@@ -359,7 +359,7 @@ pub fn write_live(file: &hdf5::File, h5: &Path, xdmf: &Path) -> Result<(), Input
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let text = render(&layout, rel, &name);
-    super::atomic::write_atomically_fixed(xdmf, |w| w.write_all(text.as_bytes()))
+    crate::os::atomic::write_atomically_fixed(xdmf, |w| w.write_all(text.as_bytes()))
         .map_err(|e| InputError(format!("{}: cannot write: {e}", xdmf.display())))
 }
 

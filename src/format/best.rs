@@ -3,13 +3,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::h5::{attr, attr_str};
+use crate::os::h5::{attr, attr_str};
 use crate::minimize::QuenchReport;
 use crate::model::{Energies, TERM_NAMES};
 use crate::sampler::StepRecord;
 
 /// The best configuration seen at a sample (energies are fresh recomputations). Its own
-/// type, not a [`crate::io::reader::Configuration`]: it is serialised into the
+/// type, not a [`crate::format::reader::Configuration`]: it is serialised into the
 /// checkpoint, with positions as `[f64; 3]` as in `mc::ChainState` (nalgebra's vectors
 /// have no serde form in this build), and carries where and when it was seen.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,7 +42,7 @@ fn write_array<T: hdf5::H5Type>(
     data: &[T],
     shape: &[usize],
 ) -> hdf5::Result<()> {
-    super::h5::write_array(g, name, shape, data)
+    crate::os::h5::write_array(g, name, shape, data)
 }
 
 fn write_energies(g: &hdf5::Group, name: &str, e: &Energies, terms: &[&str]) -> hdf5::Result<()> {

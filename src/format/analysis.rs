@@ -8,7 +8,7 @@ use std::path::Path;
 
 use crate::analysis::{analyze, Report, RunInfo};
 use crate::error::InputError;
-use crate::io::h5::{attr, attr_str, read_attr_str, write_array};
+use crate::os::h5::{attr, attr_str, read_attr_str, write_array};
 use crate::mesh::{Mesh, MAX_P_PLUS_Q};
 
 fn bad(file: &Path, msg: impl fmt::Display) -> InputError {
@@ -21,8 +21,8 @@ fn bad(file: &Path, msg: impl fmt::Display) -> InputError {
 /// interrupted, killed) has no final state: its last stored frame is analysed instead
 /// (the report's source says which) and nothing is written into the file.
 pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, InputError> {
-    let vf = crate::io::reader::VesicaFile::open(path)?;
-    let complete = vf.status == "complete" && !vf.live.written;
+    let vf = crate::format::reader::VesicaFile::open(path)?;
+    let complete = vf.status == crate::format::Status::Complete && !vf.live.written;
     let (stored, from_frame) = if complete {
         (vf.read_slot(slot)?, None)
     } else {
@@ -89,7 +89,7 @@ pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, Inp
     let report = analyze(&mesh, &x, &types, &info);
     if write {
         // Never into a file that a writer holds (it cannot be, once it is complete).
-        crate::io::lock::refuse_if_held(path)?;
+        crate::os::lock::refuse_if_held(path)?;
         write_report(path, &report).map_err(|e| bad(path, format!("writing /analysis: {e}")))?;
     }
     Ok(report)
@@ -178,7 +178,7 @@ const INTEGER_VECTORS: &[&str] = &["defect_indices", "dihedral_counts", "facet_s
 pub fn read_report(path: &Path, slot: usize) -> Result<Report, InputError> {
     use hdf5::types::{TypeDescriptor as T, VarLenUnicode};
     use serde_json::Value as J;
-    let (f, _) = crate::io::reader::open_read_only(path)
+    let (f, _) = crate::format::reader::open_read_only(path)
         .map_err(|e| bad(path, format!("cannot open as HDF5: {e}")))?;
     let name = format!("analysis/{}", group_name(slot));
     let g = f.group(&name).map_err(|_| {

@@ -319,7 +319,7 @@ fn build(file: &hdf5::File, author: Option<&str>) -> hdf5::Result<()> {
     let energy = file.group("samples/energy")?;
     let mut terms: Vec<String> = energy.member_names()?;
     // total first, then the terms in the order of the `terms` attribute where known.
-    let order: Vec<String> = super::h5::read_attr_str(file, "terms")
+    let order: Vec<String> = crate::os::h5::read_attr_str(file, "terms")
         .unwrap_or_default()
         .split(',')
         .map(str::to_string)
@@ -484,7 +484,7 @@ pub fn write_companions(
     let psf = psf_path(output);
     // Fixed temporary names: a killed writer's leftover is truncated and renamed by the
     // next one (a resume writes these files again), never left beside the output.
-    crate::io::atomic::write_atomically_fixed(&psf, |f| {
+    crate::os::atomic::write_atomically_fixed(&psf, |f| {
         let mut w = std::io::BufWriter::new(f);
         write_psf(&mut w, mesh, &name)?;
         w.flush()
@@ -493,7 +493,7 @@ pub fn write_companions(
     written.push(psf);
     for slot in 0..slots {
         let path = slot_view_path(output, slot);
-        let tmp = crate::io::atomic::TempFile::fixed_beside(&path);
+        let tmp = crate::os::atomic::TempFile::fixed_beside(&path);
         let made = (|| -> hdf5::Result<()> {
             let f = hdf5::File::create(tmp.path())?;
             write_h5md_group(&f, None)?;
@@ -503,8 +503,8 @@ pub fn write_companions(
                 "trajectory",
             )?;
             f.link_external(&name, &format!("/connectivity/slot{slot}"), "connectivity")?;
-            crate::io::h5::attr_str(&f, "vesica_file", &name)?;
-            crate::io::h5::attr(&f, "slot", slot as i64)?;
+            crate::os::h5::attr_str(&f, "vesica_file", &name)?;
+            crate::os::h5::attr(&f, "slot", slot as i64)?;
             f.close()
         })();
         made.map_err(|e| format!("{}: cannot write: {e}", path.display()))?;

@@ -9,7 +9,6 @@ use hdf5::{Hyperslab, Selection, SliceOrIndex};
 
 use super::bad;
 use crate::error::InputError;
-use crate::io::h5::read_attr_str;
 
 /// The open file and its topology (/mesh), checked against N once N is known.
 pub(super) struct Source {
@@ -23,7 +22,7 @@ pub(super) struct Source {
 }
 
 /// One configuration of one slot: 3N coordinates, N types, the sweep count. Flat as
-/// stored, not a [`crate::io::reader::Configuration`]: it is read by hyperslab from
+/// stored, not a [`crate::format::reader::Configuration`]: it is read by hyperslab from
 /// /frames or /final, checked finite, and written out as these same numbers.
 pub(super) struct Config {
     pub(super) positions: Vec<f64>,
@@ -43,7 +42,7 @@ impl Source {
     pub(super) fn open(path: &Path) -> Result<Source, InputError> {
         fs::metadata(path).map_err(|e| bad(path, format!("cannot read: {e}")))?;
         // Format and version are checked by the one reader of a vesica file.
-        let file = crate::io::reader::VesicaFile::open(path)?.file;
+        let file = crate::format::reader::VesicaFile::open(path)?.file;
         let tri = file
             .dataset("mesh/triangles")
             .map_err(|e| bad(path, format!("not a vesica file (mesh/triangles: {e})")))?;
@@ -120,7 +119,8 @@ impl Source {
     }
 
     pub(super) fn final_state(&mut self, slot: usize) -> Result<Config, InputError> {
-        let status = read_attr_str(&self.file, "status").unwrap_or_default();
+        let status = crate::format::Status::read(&self.file)
+            .map_or_else(|e| e, |s| s.as_str().to_string());
         if status != "complete" || self.file.dataset("final/positions").is_err() {
             return Err(bad(
                 &self.path,

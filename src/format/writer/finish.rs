@@ -25,10 +25,11 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::io::atomic::TempFile;
-use crate::io::fault::{describe_h5, describe_io, human_bytes, kill_point};
-use crate::io::h5::attr;
-use crate::io::writer::{write_final_records, Final, FinalLayout};
+use crate::format::Status;
+use crate::os::atomic::TempFile;
+use crate::os::fault::{describe_h5, describe_io, human_bytes, kill_point};
+use crate::os::h5::attr;
+use crate::format::writer::{write_final_records, Final, FinalLayout};
 
 /// The copy the finish writes: `OUT.h5.finishing`. Only the holder of the output's lock
 /// writes it; one left by a killed process is the next holder's to remove.
@@ -43,9 +44,9 @@ pub fn staging_path(output: &Path) -> PathBuf {
 /// Call with the output's lock held.
 pub fn remove_stale(output: &Path) {
     let _ = std::fs::remove_file(staging_path(output));
-    let _ = std::fs::remove_file(crate::io::writer::creating_path(output));
-    let xdmf = crate::io::xdmf::xdmf_path(output);
-    let _ = std::fs::remove_file(crate::io::atomic::fixed_temp_beside(&xdmf));
+    let _ = std::fs::remove_file(crate::format::writer::creating_path(output));
+    let xdmf = crate::format::xdmf::xdmf_path(output);
+    let _ = std::fs::remove_file(crate::os::atomic::fixed_temp_beside(&xdmf));
 }
 
 /// Room for HDF5's own growth of the copy beyond the records' estimate.
@@ -73,7 +74,7 @@ pub fn finish(
         .map_err(|e| fail(format!("{}: {}", output.display(), describe_io(&e))))?
         .len();
     let need = size + layout.final_bytes(f) + SLACK;
-    if let Some(free) = crate::io::fault::free_bytes(output) {
+    if let Some(free) = crate::os::fault::free_bytes(output) {
         if free < need {
             return Err(fail(format!(
                 "{}: disk full: writing the final records needs {}, {} free",
@@ -104,22 +105,22 @@ pub fn finish(
         let file = hdf5::File::open_rw(&copy).map_err(|e| h5("the final records", e))?;
         write_final_records(&file, layout, f).map_err(|e| h5("the final records", e))?;
         kill_point("finish:records");
-        crate::io::h5md::add_h5md_view(&file, None).map_err(|e| h5("the H5MD view", e))?;
+        crate::format::h5md::add_h5md_view(&file, None).map_err(|e| h5("the H5MD view", e))?;
         kill_point("finish:h5md");
         let status = || -> hdf5::Result<()> {
             attr(&file, "wall_seconds", f.wall_seconds)?;
             attr(&file, "threads", f.threads as i64)?;
-            crate::io::provenance::end(&file, "complete")?;
-            crate::io::h5::attr_str(&file, "status", "complete")?;
+            crate::os::provenance::end(&file, Status::Complete.as_str())?;
+            Status::Complete.write(&file)?;
             file.flush()
         };
         status().map_err(|e| h5("the final status", e))?;
         file.close().map_err(|e| h5("the file's close", e))?;
     }
     kill_point("finish:closed");
-    let xdmf = crate::io::xdmf::xdmf_path(output);
-    let text = crate::io::xdmf::describe(&copy, output, &xdmf).map_err(|e| fail(e.0))?;
-    crate::io::atomic::write_atomically_fixed(&xdmf, |w| w.write_all(text.as_bytes())).map_err(
+    let xdmf = crate::format::xdmf::xdmf_path(output);
+    let text = crate::format::xdmf::describe(&copy, output, &xdmf).map_err(|e| fail(e.0))?;
+    crate::os::atomic::write_atomically_fixed(&xdmf, |w| w.write_all(text.as_bytes())).map_err(
         |e| {
             fail(format!(
                 "{}: cannot write: {}",
@@ -139,4 +140,47 @@ pub fn finish(
     })?;
     kill_point("finish:renamed");
     Ok(())
+}
+
+/// Groups of a complete file that its extension writes again (the final records, the
+/// analysis of the old final shape, the H5MD view over the old frames).
+const REWRITTEN: [&str; 10] = [
+    "final",
+    "exchange",
+    "quench",
+    "best",
+    "population",
+    "analysis",
+    "h5md",
+    "particles",
+    "observables",
+    "connectivity",
+];
+
+/// The finish undone for `vesica resume --extend`: the complete file at `output` becomes
+/// a running one of `new_scene` (its `scene` attribute, status running, the groups the
+/// extension writes again removed), edited in a copy renamed over it, like the finish,
+/// so that a kill while HDF5 rewrites its metadata never damages the complete run. Err
+/// says which step failed and why.
+pub fn unfinish(output: &Path, new_scene: &str) -> Result<(), (&'static str, String)> {
+    let staged = TempFile::at(staging_path(output));
+    std::fs::copy(output, staged.path()).map_err(|e| ("copying the output", e.to_string()))?;
+    let f = hdf5::File::open_rw(staged.path())
+        .map_err(|e| ("reopening the output", e.to_string()))?;
+    let edit = || -> hdf5::Result<()> {
+        for g in REWRITTEN {
+            if f.link_exists(g) {
+                f.unlink(g)?;
+            }
+        }
+        crate::os::h5::attr_str(&f, "scene", new_scene)?;
+        Status::Running.write(&f)?;
+        f.flush()
+    };
+    edit().map_err(|e| ("preparing the output", e.to_string()))?;
+    f.close().map_err(|e| ("closing the output", e.to_string()))?;
+    kill_point("extend:edited");
+    staged
+        .persist(output)
+        .map_err(|e| ("replacing the output with its edited copy", e.to_string()))
 }

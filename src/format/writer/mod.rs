@@ -29,10 +29,10 @@ use std::thread::JoinHandle;
 
 use crossbeam_channel::{bounded, Sender};
 
-use crate::io::checkpoint::Checkpoint;
-use crate::io::fault::{self, human_bytes};
-use crate::io::h5::attr_str;
+use crate::format::checkpoint::Checkpoint;
+use crate::os::fault::{self, human_bytes};
 
+pub mod finish;
 mod finalize;
 mod layout;
 mod records;
@@ -44,15 +44,12 @@ pub use records::{Final, Frame, RunInfo, Sample};
 pub use space::default_reserve;
 use space::{header_bytes, Space, FLUSH_SLACK};
 
-pub const FORMAT: &str = "vesica";
-
 /// The staging name of a new output until its header is on disk: `OUT.h5.creating`.
 pub fn creating_path(output: &Path) -> PathBuf {
     let mut s = output.as_os_str().to_owned();
     s.push(".creating");
     PathBuf::from(s)
 }
-pub const FORMAT_VERSION: i64 = 1;
 
 enum Record {
     Sample(Sample),
@@ -143,13 +140,13 @@ impl Writer {
                 .map_err(|_| format!("{}: flushing the new output failed", path.display()))?;
             fault::kill_point("create:flushed");
             // OUT.psf and OUT.slot<K>.h5md (MDAnalysis), pointing at OUT.h5 by name.
-            crate::io::h5md::write_companions(path, &info.mesh, info.slots)?;
+            crate::format::h5md::write_companions(path, &info.mesh, info.slots)?;
             // A hard link never replaces: an output that appeared meanwhile stays.
             std::fs::hard_link(&staging, path).map_err(|e| {
                 format!(
                     "{}: cannot create the output: {}",
                     path.display(),
-                    crate::io::fault::describe_io(&e)
+                    crate::os::fault::describe_io(&e)
                 )
             })?;
             let _ = std::fs::remove_file(&staging);
@@ -192,11 +189,11 @@ impl Writer {
                 file.unlink(g)?;
             }
         }
-        attr_str(&file, "status", "running")?;
-        crate::io::provenance::begin(&file, false)?;
+        crate::format::status::Status::Running.write(&file)?;
+        crate::os::provenance::begin(&file, false)?;
         let state = FileState::new(file, path, info, Some((samples, frames)), swmr, space)?;
         // A file made before they existed gets them now (the others the same again).
-        crate::io::h5md::write_companions(path, &info.mesh, info.slots)
+        crate::format::h5md::write_companions(path, &info.mesh, info.slots)
             .map_err(hdf5::Error::from)?;
         Ok(Self::spawn(state, path, false, info))
     }
@@ -313,20 +310,20 @@ impl Writer {
         self.send(Record::Frame(f));
     }
 
-    /// Closes the running file and finishes it ([`crate::io::finish`]): the final
+    /// Closes the running file and finishes it ([`crate::format::writer::finish`]): the final
     /// records, the H5MD view, status "complete" and the .xdmf beside it, all at once.
     /// On Err the file holds the run as at its last flush (status "running") and the
     /// last checkpoint is untouched; the checkpoint is the caller's to remove on Ok.
     pub fn finish(mut self, f: Final) -> hdf5::Result<()> {
         self.close()?;
-        crate::io::fault::kill_point("finish:running-closed");
+        crate::os::fault::kill_point("finish:running-closed");
         let last = self
             .shared
             .last_checkpoint
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .clone();
-        crate::io::finish::finish(&self.path, &self.layout, &f, last.as_ref())
+        crate::format::writer::finish::finish(&self.path, &self.layout, &f, last.as_ref())
             .map_err(hdf5::Error::from)
     }
 

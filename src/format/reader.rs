@@ -12,8 +12,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::h5::read_attr_str;
-use super::writer::{FORMAT, FORMAT_VERSION};
+use crate::os::h5::read_attr_str;
+use crate::format::{Status, FORMAT, FORMAT_VERSION};
 use crate::error::InputError;
 use crate::mesh::{Mesh, Vec3};
 use crate::model::TERM_NAMES;
@@ -23,8 +23,7 @@ use crate::scene::{LoadedScene, Scene};
 pub struct VesicaFile {
     pub path: PathBuf,
     pub file: hdf5::File,
-    /// "running", "interrupted" or "complete".
-    pub status: String,
+    pub status: Status,
     /// The resolved scene as stored.
     pub scene_text: String,
     /// Whether the run is being written (or a killed SWMR file), as opened.
@@ -59,7 +58,7 @@ fn bad(file: &Path, msg: impl std::fmt::Display) -> InputError {
 pub fn unreadable(path: &Path, e: &hdf5::Error) -> InputError {
     let text = e.to_string();
     let why = match std::fs::metadata(path) {
-        Err(e) => return bad(path, crate::io::fault::describe_io(&e)),
+        Err(e) => return bad(path, crate::os::fault::describe_io(&e)),
         Ok(m) if m.is_dir() => return bad(path, "is a directory, not a vesica file"),
         Ok(m) if !m.is_file() => return bad(path, "not a regular file"),
         Ok(m) if m.len() == 0 => "empty".to_string(),
@@ -83,9 +82,45 @@ pub fn unreadable(path: &Path, e: &hdf5::Error) -> InputError {
             "an HDF5 file that cannot be read ({why}); if it is a run killed while it was \
              being created or written, nothing can resume it: run its scene again with \
              `vesica run SCENE -o {} --force`",
-            crate::io::provenance::shell_quote(&path.display().to_string())
+            crate::os::provenance::shell_quote(&path.display().to_string())
         ),
     )
+}
+
+/// What is at a run's output path, looked at as HDF5 opens a file by default, so that
+/// a file another process holds open for writing shows as [`Found::Busy`]: what a
+/// sweep decides from whether to skip, resume or run a point.
+#[derive(Debug, Clone)]
+pub enum Found {
+    /// HDF5's file lock: another process has the file open for writing.
+    Busy,
+    /// Not a vesica run file (another program's, or damaged).
+    Unreadable,
+    /// A run file: its status and its stored scene (None if it does not parse).
+    Run {
+        status: Status,
+        scene: Option<Box<Scene>>,
+    },
+}
+
+/// Looks at `path` (which exists) without SWMR or lock-file handling; see [`Found`].
+pub fn probe(path: &Path) -> Found {
+    let file = match hdf5::File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.to_string().contains("unable to lock file") => return Found::Busy,
+        Err(_) => return Found::Unreadable,
+    };
+    if read_attr_str(&file, "format").ok().as_deref() != Some(FORMAT) {
+        return Found::Unreadable;
+    }
+    let Ok(status) = Status::read(&file) else {
+        return Found::Unreadable;
+    };
+    let scene = read_attr_str(&file, "scene")
+        .ok()
+        .and_then(|t| crate::scene::parse_stored(path, &t).ok())
+        .map(|s| Box::new(s.scene));
+    Found::Run { status, scene }
 }
 
 /// How [`open_read_only`] opened a file.
@@ -104,8 +139,8 @@ pub struct Live {
 /// other file as HDF5 opens it by default.
 pub fn open_read_only(path: &Path) -> hdf5::Result<(hdf5::File, Live)> {
     let live = Live {
-        written: crate::io::lock::holder(path).is_some(),
-        swmr: crate::io::swmr::is_marked(path),
+        written: crate::os::lock::holder(path).is_some(),
+        swmr: crate::format::swmr::is_marked(path),
     };
     if !live.written && !live.swmr {
         return Ok((hdf5::File::open(path)?, live));
@@ -142,7 +177,7 @@ impl VesicaFile {
                 format!("format_version {version}; this vesica reads {FORMAT_VERSION}"),
             ));
         }
-        let status = read_attr_str(&file, "status").unwrap_or_default();
+        let status = Status::read(&file).map_err(|e| bad(path, e))?;
         let scene_text =
             read_attr_str(&file, "scene").map_err(|e| bad(path, format!("scene: {e}")))?;
         Ok(VesicaFile {
@@ -163,9 +198,9 @@ impl VesicaFile {
     /// An error unless the run is complete (only then is there a final state).
     pub fn require_complete(&self) -> Result<(), InputError> {
         if self.live.written {
-            let who = crate::io::lock::holder(&self.path)
+            let who = crate::os::lock::holder(&self.path)
                 .map_or("another process".to_string(), |h| h.to_string());
-            let q = crate::io::provenance::shell_quote(&self.path.display().to_string());
+            let q = crate::os::provenance::shell_quote(&self.path.display().to_string());
             return Err(bad(
                 &self.path,
                 format!(
@@ -175,12 +210,12 @@ impl VesicaFile {
                 ),
             ));
         }
-        if self.status != "complete" {
+        if self.status != Status::Complete {
             return Err(bad(
                 &self.path,
                 format!(
                     "run status is {:?}: the run is not complete, there is no final state",
-                    self.status
+                    self.status.as_str()
                 ),
             ));
         }

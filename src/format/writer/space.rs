@@ -6,7 +6,7 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use super::records::RunInfo;
-use crate::io::fault::{self, describe_io, human_bytes};
+use crate::os::fault::{self, describe_io, human_bytes};
 
 /// Disk HDF5 may use for a flush beyond the rows themselves (B-tree nodes, object
 /// header continuations, the superblock), and for one record's metadata.
