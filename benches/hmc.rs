@@ -14,8 +14,8 @@ use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use vesica::mc::{HmcParams, VesicleChain};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::model::{Absent, Bend, BendLaw, Critical, Model, SeungNelson, Uniform};
-use vesica::sampler::Chain;
 use vesica::rng::stream;
+use vesica::sampler::Chain;
 use vesica::state::Shell;
 
 const STEPS: u32 = 20;

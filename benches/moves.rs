@@ -14,9 +14,9 @@ use vesica::mesh::Mesh;
 use vesica::model::{
     Absent, Bend, Critical, LineTension, Material, Model, SeungNelson, Term, Typed, Uniform,
 };
-use vesica::sampler::Chain;
 use vesica::rng::stream;
-use vesica::setup::{place_types, TypeInfo};
+use vesica::sampler::Chain;
+use vesica::spec::{place_types, TypeInfo};
 use vesica::state::Shell;
 
 fn chain<M: Material, B: Term<M>, L: Term<M>>(

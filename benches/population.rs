@@ -14,8 +14,9 @@ use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughpu
 use vesica::mc::VesicleChain;
 use vesica::mesh::Mesh;
 use vesica::model::{Absent, Bend, Critical, LineTension, Model, Typed};
+use vesica::rng::stream;
 use vesica::sampler::{Population, PopulationOptions, Resampling};
-use vesica::setup::{place_types, stream, Continuum, TypeInfo};
+use vesica::spec::{place_types, Continuum, TypeInfo};
 use vesica::state::Shell;
 
 type Chain = VesicleChain<Typed, Bend<Critical>, LineTension, Absent>;

@@ -11,8 +11,8 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use vesica::mc::VesicleChain;
 use vesica::mesh::Mesh;
 use vesica::model::{Absent, Bend, Model, SeungNelson, Uniform};
-use vesica::sampler::Tempering;
 use vesica::rng::stream;
+use vesica::sampler::Tempering;
 use vesica::state::Shell;
 
 type Chain = VesicleChain<Uniform, Bend<SeungNelson>, Absent, Absent>;

@@ -25,6 +25,6 @@ pub mod os;
 pub mod rng;
 pub mod sampler;
 pub mod scene;
-pub mod setup;
+pub mod spec;
 pub mod state;
 pub mod sweep;

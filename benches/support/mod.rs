@@ -11,7 +11,9 @@ use vesica::mesh::Mesh;
 use vesica::model::{Material, Model, Term};
 use vesica::sampler::Chain;
 use vesica::scene::parse;
-use vesica::setup::{make_chains, resolve_types, with_model, Continuum, WithModel};
+use vesica::spec::{
+    make_chains, resolve_types, with_model, ChainSpec, Continuum, ModelSpec, WithModel,
+};
 
 /// The meshes of docs/performance.md: N = 752 .. 400 002.
 pub const SIZES: [(u32, u32); 6] = [(5, 5), (12, 3), (18, 10), (30, 30), (100, 0), (200, 0)];
@@ -172,7 +174,7 @@ pub fn tune_step(c: &mut dyn Probe, sweeps: usize) -> f64 {
 
 struct Build<'a> {
     scene: &'a vesica::scene::Scene,
-    types: &'a [vesica::setup::TypeInfo],
+    types: &'a [vesica::spec::TypeInfo],
 }
 
 impl WithModel for Build<'_> {
@@ -183,7 +185,7 @@ impl WithModel for Build<'_> {
     ) -> Box<dyn Probe> {
         let model = Arc::new(model);
         Box::new(
-            make_chains(self.scene, &model, self.types, 1, None)
+            make_chains(&ChainSpec::of(self.scene), &model, self.types, 1, None)
                 .pop()
                 .unwrap(),
         )
@@ -198,7 +200,7 @@ pub fn chain(mesh: &Arc<Mesh>, family: Family, order: SweepOrder) -> Box<dyn Pro
     let scene = loaded.scene;
     let types = resolve_types(&scene, mesh, Path::new("bench.toml")).expect("types");
     with_model(
-        &scene,
+        &ModelSpec::of(&scene),
         mesh.clone(),
         &types,
         Build {

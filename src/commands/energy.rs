@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use crate::error::{InputError, RunError};
 use crate::format::reader::{Configuration, Stored, VesicaFile};
 use crate::model::{Material, Model, Term, TERM_NAMES};
-use crate::setup::{resolve_types, with_model, WithModel};
+use crate::spec::{resolve_types, with_model, ModelSpec, WithModel};
 use crate::state::Shell;
 
 struct Recompute<'a>(&'a [Configuration]);
@@ -36,7 +36,7 @@ pub fn recompute(stored: &Stored, file: &Path) -> Result<Vec<[f64; 5]>, InputErr
     let types = resolve_types(&stored.scene, &stored.mesh, file)?;
     let Some(ladder) = &stored.scene.sampler.parameter_ladder else {
         return Ok(with_model(
-            &stored.scene,
+            &ModelSpec::of(&stored.scene),
             stored.mesh.clone(),
             &types,
             Recompute(&stored.shells),
@@ -50,7 +50,7 @@ pub fn recompute(stored: &Stored, file: &Path) -> Result<Vec<[f64; 5]>, InputErr
         }
         let one = std::slice::from_ref(shell);
         rows.extend(with_model(
-            &scene,
+            &ModelSpec::of(&scene),
             stored.mesh.clone(),
             &types,
             Recompute(one),

@@ -39,9 +39,8 @@ pub fn export(
     // nothing.
     let mut tries = 0;
     let written = loop {
-        match crate::export::export_with(
-            file, format, output, slot, frame, all_frames, force, opts,
-        ) {
+        match crate::export::export_with(file, format, output, slot, frame, all_frames, force, opts)
+        {
             Ok(w) => break w,
             Err(_) if tries < LIVE_RETRIES && crate::os::lock::holder(file).is_some() => {
                 tries += 1;
@@ -111,15 +110,15 @@ pub fn sweep(
 
 /// `vesica sweep --estimate`: what the most demanding point needs, one line for a job
 /// script: `points=N threads=T memory_mib=M` (T the most replicas of a point, M the
-/// largest `setup::memory_estimate` of a point, in MiB rounded up).
+/// largest `spec::memory_estimate` of a point, in MiB rounded up).
 pub fn sweep_estimate(file: &Path) -> Result<ExitCode, RunError> {
     let sweep = crate::sweep::open(file)?;
     let (mut threads, mut bytes) = (1u64, 0u64);
     for i in 0..sweep.len() {
         let sc = sweep.point(i)?.scene.scene;
-        let n = crate::setup::vertex_count(sc.mesh.p, sc.mesh.q);
+        let n = crate::spec::vertex_count(sc.mesh.p, sc.mesh.q);
         threads = threads.max(sc.sampler.replicas as u64);
-        bytes = bytes.max(crate::setup::memory_estimate(&sc, n));
+        bytes = bytes.max(crate::spec::memory_estimate(&sc, n));
     }
     println!(
         "points={} threads={threads} memory_mib={}",

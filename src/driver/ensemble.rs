@@ -6,8 +6,6 @@
 //! slot also has its own Hamiltonian; independent restarts are the same engine without
 //! exchanges) and `Population` (population annealing).
 
-use std::sync::Arc;
-
 use rayon::prelude::*;
 
 use super::quench::{QuenchWatch, Quenched};
@@ -15,16 +13,13 @@ use super::replica::{Configurations, MakeReplicas, Replica};
 use crate::format::best::{Best, PopulationRecord};
 use crate::format::writer::Frame;
 use crate::mc::{ChainState, MoveStats};
-use crate::mesh::Mesh;
 use crate::minimize::{QuenchOptions, QuenchReport};
 use crate::model::Energies;
-use crate::sampler::{
-    EngineState, ExchangeStats, Population, PopulationOptions, PopulationState, Resampling,
-    TemperaturePlan, Tempering,
-};
-use crate::scene::{self, SamplerKind, Scene};
 use crate::rng::stream;
-use crate::setup::{with_model, Initial, TypeInfo};
+use crate::sampler::{
+    EngineState, ExchangeStats, Population, PopulationState, Resampling, TemperaturePlan, Tempering,
+};
+use crate::spec::{with_model, EngineSpec, Initial, RunSpec};
 use crate::state::Shell;
 
 /// One slot's measurement at a sample: the fresh energy, the running energy's drift
@@ -52,20 +47,16 @@ pub trait Ensemble: Send {
     /// Sweeps `first .. first + count` of every replica, in parallel, each slot at the
     /// plan's temperature for each sweep (population: held per temperature step).
     fn run_block(&mut self, first: u64, count: u64, plan: &TemperaturePlan);
-    /// One exchange round between neighbouring slots at these temperatures.
-    fn exchange(&mut self, temperatures: &[f64]);
-    fn adapt_ladder(&mut self);
+    /// One exchange round between neighbouring slots at the plan's temperatures of
+    /// sweep `sweep`; then the ladder steps as `ladder` says.
+    fn exchange(&mut self, plan: &TemperaturePlan, sweep: u64, ladder: LadderStep);
     /// Ends a stage of `[sampler.step_adapt]` in every chain.
     fn adapt_steps(&mut self, target: f64);
     /// Every chain's displacement step, in slot order.
     fn steps(&self) -> Vec<f64>;
-    fn reset_exchange_stats(&mut self);
-    fn ladder(&self) -> &[f64];
-    fn replica_in_slot(&self) -> &[usize];
-    fn exchange_stats(&self) -> Option<&ExchangeStats>;
-    /// The slots whose configurations count for the ground state: slot 0 of a ladder,
-    /// every slot of restarts and of a population.
-    fn target_slots(&self) -> usize;
+    /// Every slot's temperature at sweep `sweep`: the plan's, except that a population
+    /// holds each temperature step at the schedule's value at the step's last sweep.
+    fn temperatures(&self, plan: &TemperaturePlan, sweep: u64) -> Vec<f64>;
     /// Recomputes every replica's energy (re-synchronising the running value), in slot order.
     fn read_slots(&mut self) -> Vec<SlotReading>;
     /// The configurations of every slot, slot 0 first.
@@ -85,21 +76,39 @@ pub trait Ensemble: Send {
         watch: &QuenchWatch,
         best: Option<&Best>,
     ) -> Option<Quenched>;
-    /// Fresh energies of every slot.
-    fn energies(&self) -> Vec<Energies>;
-    /// Displacement moves attempted by all replicas.
-    fn moves(&self) -> u64;
-    /// Displacement acceptance of each replica over the whole run.
-    fn acceptance(&self) -> Vec<f64>;
-    /// Population annealing's record.
-    fn population(&self) -> Option<PopulationRecord>;
+    /// What the final records and the run's summary read of the ensemble.
+    fn ending(&self) -> Ending;
     /// After a population's resampling: the slot each slot's replica descends from, since
     /// the last call (None: no slot changed hands).
     fn take_lineage(&mut self) -> Option<Vec<usize>>;
-    /// The sweep of the plan whose temperatures the slots had at `sweep`: itself, except
-    /// for a population, which holds each temperature step at the schedule's value at
-    /// the step's last sweep.
-    fn plan_sweep(&self, sweep: u64) -> u64;
+}
+
+/// What the ladder does after an exchange round.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LadderStep {
+    /// Stays as it is.
+    Keep,
+    /// Adapts to the exchange statistics (an adaptive ladder in the burn-in).
+    Adapt,
+    /// Adapts for the last time, and its statistics restart: from here on they
+    /// describe the final ladder.
+    AdaptAndFreeze,
+}
+
+/// The ensemble at the end of a run, for the final records and the summary.
+pub struct Ending {
+    /// Fresh energies of every slot.
+    pub energies: Vec<Energies>,
+    pub ladder: Vec<f64>,
+    pub replica_in_slot: Vec<usize>,
+    /// The exchange statistics (None for a population).
+    pub exchange: Option<ExchangeStats>,
+    /// Population annealing's record.
+    pub population: Option<PopulationRecord>,
+    /// Displacement moves attempted by all replicas.
+    pub moves: u64,
+    /// Displacement acceptance of each replica over the whole run.
+    pub acceptance: Vec<f64>,
 }
 
 enum Engine {
@@ -119,7 +128,6 @@ struct VesicleEnsemble {
     term_names: Vec<&'static str>,
     /// Each slot has its own Hamiltonian (a parameter ladder).
     hamiltonian_ladder: bool,
-    targets: usize,
     engine: Engine,
 }
 
@@ -204,32 +212,45 @@ impl Ensemble for VesicleEnsemble {
         }
     }
 
-    fn exchange(&mut self, temperatures: &[f64]) {
-        let Engine::Tempering(t) = &mut self.engine else {
-            return;
-        };
-        if !self.hamiltonian_ladder {
-            t.exchange(temperatures);
-            return;
+    fn exchange(&mut self, plan: &TemperaturePlan, sweep: u64, ladder: LadderStep) {
+        let temperatures = plan.slot_temperatures(self.ladder(), sweep);
+        self.exchange_at(&temperatures);
+        if let Engine::Tempering(t) = &mut self.engine {
+            if ladder != LadderStep::Keep {
+                t.adapt_ladder();
+            }
+            if ladder == LadderStep::AdaptAndFreeze {
+                t.reset_stats();
+            }
         }
-        // Each replica's energy under its own slot's Hamiltonian is its running energy
-        // (within rounding of a fresh one: computing it fresh too would double the cost
-        // of an exchange round, about 0.24 sweeps per evaluation at N = 6042); the
-        // cross terms are fresh.
-        t.exchange_by(|chains, s, a, b| {
-            let (ca, cb) = (&chains[a], &chains[b]);
-            hamiltonian_log_ratio(
-                (temperatures[s], temperatures[s + 1]),
-                (ca.energy(), cb.energy_in_slot(s)),
-                (ca.energy_in_slot(s + 1), cb.energy()),
-            )
-        });
-        self.follow_slots();
     }
 
-    fn adapt_ladder(&mut self) {
-        if let Engine::Tempering(t) = &mut self.engine {
-            t.adapt_ladder();
+    fn temperatures(&self, plan: &TemperaturePlan, sweep: u64) -> Vec<f64> {
+        plan.slot_temperatures(self.ladder(), self.plan_sweep(sweep))
+    }
+
+    fn ending(&self) -> Ending {
+        Ending {
+            energies: (0..self.slots())
+                .map(|slot| self.chain_in(slot).fresh_energies())
+                .collect(),
+            ladder: self.ladder().to_vec(),
+            replica_in_slot: self.replica_in_slot().to_vec(),
+            exchange: match &self.engine {
+                Engine::Tempering(t) => Some(t.stats.clone()),
+                Engine::Population { .. } => None,
+            },
+            population: self.population(),
+            moves: self
+                .chains()
+                .iter()
+                .map(|c| c.stats().displacement.tried)
+                .sum(),
+            acceptance: self
+                .chains()
+                .iter()
+                .map(|c| c.stats().displacement.rate())
+                .collect(),
         }
     }
 
@@ -241,37 +262,6 @@ impl Ensemble for VesicleEnsemble {
 
     fn steps(&self) -> Vec<f64> {
         (0..self.slots()).map(|s| self.chain_in(s).step()).collect()
-    }
-
-    fn reset_exchange_stats(&mut self) {
-        if let Engine::Tempering(t) = &mut self.engine {
-            t.reset_stats();
-        }
-    }
-
-    fn ladder(&self) -> &[f64] {
-        match &self.engine {
-            Engine::Tempering(t) => &t.ladder,
-            Engine::Population { ones, .. } => ones,
-        }
-    }
-
-    fn replica_in_slot(&self) -> &[usize] {
-        match &self.engine {
-            Engine::Tempering(t) => &t.replica_in_slot,
-            Engine::Population { identity, .. } => identity,
-        }
-    }
-
-    fn exchange_stats(&self) -> Option<&ExchangeStats> {
-        match &self.engine {
-            Engine::Tempering(t) => Some(&t.stats),
-            Engine::Population { .. } => None,
-        }
-    }
-
-    fn target_slots(&self) -> usize {
-        self.targets
     }
 
     fn read_slots(&mut self) -> Vec<SlotReading> {
@@ -406,37 +396,58 @@ impl Ensemble for VesicleEnsemble {
         Some((reports, copy))
     }
 
-    fn energies(&self) -> Vec<Energies> {
-        (0..self.slots())
-            .map(|slot| self.chain_in(slot).fresh_energies())
-            .collect()
-    }
-
-    fn moves(&self) -> u64 {
-        self.chains()
-            .iter()
-            .map(|c| c.stats().displacement.tried)
-            .sum()
-    }
-
-    fn acceptance(&self) -> Vec<f64> {
-        self.chains()
-            .iter()
-            .map(|c| c.stats().displacement.rate())
-            .collect()
-    }
-
-    fn plan_sweep(&self, sweep: u64) -> u64 {
-        match &self.engine {
-            Engine::Tempering(_) => sweep,
-            Engine::Population { every, .. } => (sweep / every + 1) * every - 1,
-        }
-    }
-
     fn take_lineage(&mut self) -> Option<Vec<usize>> {
         match &mut self.engine {
             Engine::Population { pop, .. } => pop.take_lineage(),
             Engine::Tempering(_) => None,
+        }
+    }
+}
+
+impl VesicleEnsemble {
+    /// The exchange round itself, at these temperatures.
+    fn exchange_at(&mut self, temperatures: &[f64]) {
+        let Engine::Tempering(t) = &mut self.engine else {
+            return;
+        };
+        if !self.hamiltonian_ladder {
+            t.exchange(temperatures);
+            return;
+        }
+        // Each replica's energy under its own slot's Hamiltonian is its running energy
+        // (within rounding of a fresh one: computing it fresh too would double the cost
+        // of an exchange round, about 0.24 sweeps per evaluation at N = 6042); the
+        // cross terms are fresh.
+        t.exchange_by(|chains, s, a, b| {
+            let (ca, cb) = (&chains[a], &chains[b]);
+            hamiltonian_log_ratio(
+                (temperatures[s], temperatures[s + 1]),
+                (ca.energy(), cb.energy_in_slot(s)),
+                (ca.energy_in_slot(s + 1), cb.energy()),
+            )
+        });
+        self.follow_slots();
+    }
+
+    fn ladder(&self) -> &[f64] {
+        match &self.engine {
+            Engine::Tempering(t) => &t.ladder,
+            Engine::Population { ones, .. } => ones,
+        }
+    }
+
+    fn replica_in_slot(&self) -> &[usize] {
+        match &self.engine {
+            Engine::Tempering(t) => &t.replica_in_slot,
+            Engine::Population { identity, .. } => identity,
+        }
+    }
+
+    /// The sweep of the plan whose temperatures the slots had at `sweep`.
+    fn plan_sweep(&self, sweep: u64) -> u64 {
+        match &self.engine {
+            Engine::Tempering(_) => sweep,
+            Engine::Population { every, .. } => (sweep / every + 1) * every - 1,
         }
     }
 
@@ -502,15 +513,9 @@ enum EngineStart {
 
 /// The ensemble of a scene: its replicas, monomorphised once for its energy terms, under
 /// an engine compiled once.
-pub fn build(
-    scene: &Scene,
-    mesh: Arc<Mesh>,
-    types: &[TypeInfo],
-    start: Start<'_>,
-) -> Box<dyn Ensemble> {
-    let sp = &scene.sampler;
-    let r = sp.replicas;
-    let population_kind = sp.kind == SamplerKind::Population;
+pub fn build(spec: &RunSpec, start: Start<'_>) -> Box<dyn Ensemble> {
+    let r = spec.replicas;
+    let population_kind = matches!(spec.engine, EngineSpec::Population { .. });
     let (from, engine_start) = match start {
         Start::Fresh { ladder, initial } => (
             Configurations::Fresh {
@@ -538,30 +543,35 @@ pub fn build(
             )
         }
     };
-    let replicas = with_model(scene, mesh, types, MakeReplicas { scene, types, from });
+    let replicas = with_model(
+        &spec.model,
+        spec.mesh.clone(),
+        &spec.types,
+        MakeReplicas { spec, from },
+    );
+    let (opts, every) = match spec.engine {
+        EngineSpec::Population { options, every } => (Some(options), every),
+        // Not a population: the closure below is never called.
+        _ => (None, 0),
+    };
     let population = |pop: Population<Box<dyn Replica>>| Engine::Population {
         pop,
-        every: sp.population.clone().unwrap_or_default().every,
+        every,
         identity: (0..r).collect(),
         ones: vec![1.0; r],
     };
     let (n_vertices, term_names) = (replicas[0].n_vertices(), replicas[0].term_names());
     let engine = match engine_start {
         EngineStart::Fresh { .. } if population_kind => {
-            let spec = sp.population.clone().unwrap_or_default();
-            let opts = PopulationOptions {
-                ess_fraction: spec.ess_fraction,
-                resampling: match spec.resampling {
-                    scene::Resampling::Systematic => Resampling::Systematic,
-                    scene::Resampling::Nearest => Resampling::Nearest,
-                },
-            };
-            let rng = crate::rng::stream(scene.seed, crate::rng::EXCHANGE);
-            population(Population::new(replicas, rng, opts, scene.seed))
+            let rng = stream(spec.seed, crate::rng::EXCHANGE);
+            let opts = opts.expect("a population's options");
+            population(Population::new(replicas, rng, opts, spec.seed))
         }
-        EngineStart::Fresh { ladder } => {
-            Engine::Tempering(Tempering::new(replicas, ladder, crate::rng::stream(scene.seed, crate::rng::EXCHANGE)))
-        }
+        EngineStart::Fresh { ladder } => Engine::Tempering(Tempering::new(
+            replicas,
+            ladder,
+            stream(spec.seed, crate::rng::EXCHANGE),
+        )),
         EngineStart::Resume {
             population: Some(st),
             ..
@@ -574,11 +584,7 @@ pub fn build(
     Box::new(VesicleEnsemble {
         n_vertices,
         term_names,
-        hamiltonian_ladder: sp.parameter_ladder.is_some(),
-        targets: match sp.kind {
-            SamplerKind::Tempering => 1,
-            SamplerKind::Anneal | SamplerKind::Population => r,
-        },
+        hamiltonian_ladder: spec.parameter_ladder.is_some(),
         engine,
     })
 }

@@ -12,11 +12,9 @@ use rand_chacha::ChaCha8Rng;
 use crate::mc::{ChainState, MoveStats, VesicleChain};
 use crate::mesh::Vec3;
 use crate::minimize::{self, QuenchOptions, QuenchReport};
-use crate::model::Parameter;
 use crate::model::{Energies, Material, Model, Term};
 use crate::sampler::{Chain, Respawn};
-use crate::scene::{LadderKey, Scene};
-use crate::setup::{make_chains, Initial, TypeInfo, WithModel};
+use crate::spec::{make_chains, Initial, RunSpec, WithModel};
 use crate::state::Shell;
 
 /// What the engines and the ensemble need of one replica, whatever the energy terms.
@@ -188,13 +186,6 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> Replica for LadderChain<M,
     }
 }
 
-fn parameter_of(key: LadderKey) -> Parameter {
-    match key {
-        LadderKey::LineTension => Parameter::LineTension,
-        LadderKey::ThetaC => Parameter::CriticalAngleDeg,
-    }
-}
-
 /// Where the replicas' configurations come from.
 pub enum Configurations<'a> {
     /// `slots` replicas on the sphere with randomly placed types, or every one from
@@ -213,8 +204,7 @@ pub enum Configurations<'a> {
 
 /// Builds the replicas of a scene: the one monomorphised step of building a run.
 pub struct MakeReplicas<'a> {
-    pub scene: &'a Scene,
-    pub types: &'a [TypeInfo],
+    pub spec: &'a RunSpec,
     pub from: Configurations<'a>,
 }
 
@@ -225,11 +215,11 @@ impl WithModel for MakeReplicas<'_> {
         self,
         model: Model<M, B, L, P>,
     ) -> Vec<Box<dyn Replica>> {
-        let sp = &self.scene.sampler;
+        let spec = self.spec;
         let model = Arc::new(model);
         // Slot 0 runs the scene's own model; a parameter ladder gives each further slot
         // the model with its value.
-        let models: SlotModels<M, B, L, P> = match &sp.parameter_ladder {
+        let models: SlotModels<M, B, L, P> = match &spec.parameter_ladder {
             Some(l) => l
                 .values
                 .iter()
@@ -240,12 +230,12 @@ impl WithModel for MakeReplicas<'_> {
                     }
                     Arc::new(
                         model
-                            .with_parameter(parameter_of(l.key), v)
+                            .with_parameter(l.parameter, v)
                             .expect("validated: the ladder's term is present"),
                     )
                 })
                 .collect(),
-            None => vec![model.clone(); sp.replicas].into(),
+            None => vec![model.clone(); spec.replicas].into(),
         };
         // The thread split: R replicas on P threads. With P > R a chain's colour phases
         // go to the pool, where the threads the replicas leave idle take part (one
@@ -265,7 +255,7 @@ impl WithModel for MakeReplicas<'_> {
         };
         match self.from {
             Configurations::Fresh { slots, initial } => {
-                make_chains(self.scene, &model, self.types, slots, initial)
+                make_chains(&spec.chains, &model, &spec.types, slots, initial)
                     .into_iter()
                     .enumerate()
                     .map(|(s, chain)| {

@@ -9,16 +9,13 @@
 //! /samples, and its energy re-synchronisation changes the later drift values.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use super::{drive, Counters, Progress, RunOptions, RunSummary};
 use crate::error::{InputError, RunError};
 use crate::format::checkpoint::{self, Checkpoint};
 use crate::format::writer::Writer;
-use crate::mesh::Mesh;
-use crate::sampler::schedule::ScheduleKind;
-use crate::scene::{Ladder, SamplerKind, Scene};
-use crate::setup::{check_memory, resolve_types, run_info, temperature_plan};
+use crate::scene::{Ladder, SamplerKind};
+use crate::spec::{check_memory, extendable, RunSpec};
 
 /// What `vesica resume` was asked.
 #[derive(Debug, Clone, Copy)]
@@ -30,33 +27,6 @@ pub struct ResumeOptions {
     pub extend: Option<u64>,
     /// Keep the end-of-sampling checkpoint of the complete run (see [`RunOptions`]).
     pub keep_final_checkpoint: bool,
-}
-
-/// Whether `vesica resume --extend` can continue a run of this scene past its end: Err
-/// says why not. Only a run whose temperatures do not depend on its length can: a
-/// constant schedule, or tempering without a schedule; population annealing never.
-pub fn extendable(scene: &Scene) -> Result<(), String> {
-    let sp = &scene.sampler;
-    if sp.kind == SamplerKind::Population {
-        return Err("population annealing cannot be extended: its schedule and \
-                    resampling steps are fixed by sampler.sweeps"
-            .into());
-    }
-    let schedule = match sp.kind {
-        SamplerKind::Tempering => sp.schedule.clone(),
-        _ => Some(sp.schedule_or_default()),
-    };
-    match schedule {
-        Some(s) if s.kind != ScheduleKind::Constant => Err(format!(
-            "its {} schedule (from {:e} to {:e} over the run's sweeps) has ended; only a run \
-             at constant temperature (sampler.schedule.kind = \"constant\", or tempering \
-             without a schedule) can be extended",
-            format!("{:?}", s.kind).to_lowercase(),
-            s.t_start,
-            s.t_end
-        )),
-        _ => Ok(()),
-    }
 }
 
 /// The checkpoint beside a complete run that nothing will continue: left by a kill
@@ -82,8 +52,8 @@ pub fn leftovers(output: &Path, keep_extendable: bool) -> Vec<PathBuf> {
         .into_iter()
         .collect();
     let lock = crate::os::lock::lock_path(output);
-    let complete =
-        crate::format::reader::VesicaFile::open(output).is_ok_and(|f| f.status == crate::format::Status::Complete);
+    let complete = crate::format::reader::VesicaFile::open(output)
+        .is_ok_and(|f| f.status == crate::format::Status::Complete);
     if complete && lock.exists() && crate::os::lock::holder(output).is_none() {
         v.push(lock);
     }
@@ -188,13 +158,12 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
     } else {
         &scene_text
     };
-    let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
-    let types = resolve_types(scene, &mesh, &loaded.path)?;
-    let n = mesh.n_vertices();
-    let plan = temperature_plan(scene);
-    let slots = plan.slots();
+    let spec = RunSpec::resolve(&loaded.path, scene, output)?;
+    let n = spec.mesh.n_vertices();
+    let plan = &spec.plan;
+    let slots = spec.slots();
     check_memory(&loaded.path, scene, n)?;
-    let counts: Vec<usize> = types.iter().map(|t| t.count).collect();
+    let counts: Vec<usize> = spec.types.iter().map(|t| t.count).collect();
     let fixed_ladder = (scene.sampler.kind == SamplerKind::Tempering
         && scene.sampler.ladder != Ladder::Adaptive)
         .then(|| plan.initial_ladder());
@@ -209,7 +178,7 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
         stored_frames: stored_rows.1,
         every: Some((scene.output.sample_every, scene.output.frame_every)),
         ladder: fixed_ladder,
-        hmc: crate::setup::hmc_params(scene),
+        hmc: spec.chains.hmc,
     })?;
     if complete && cp.done != old.sampler.sweeps {
         return Err(bad(format!(
@@ -245,22 +214,20 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
         ..
     } = cp;
     let ensemble = super::ensemble::build(
-        scene,
-        mesh.clone(),
-        &types,
+        &spec,
         super::Start::Resume {
             chains,
             engine: Box::new(engine),
             population: population.map(Box::new),
         },
     );
-    let info = run_info(scene, &mesh, ensemble.term_names(), &types, slots);
+    let info = spec.run_info(ensemble.term_names());
     let writer = Writer::append(
         output,
         &info,
         samples_written as usize,
         frames_written as usize,
-        scene.output.swmr,
+        spec.recording.swmr,
     )
     .map_err(|e| {
         InputError(format!(
@@ -278,7 +245,7 @@ pub fn resume_with(output: &Path, o: &ResumeOptions) -> Result<RunSummary, RunEr
         wall_before: wall_seconds,
         best,
     };
-    drive(scene, &opts, &info, &plan, ensemble, writer, counters)
+    drive(&spec, &opts, &info, ensemble, writer, counters)
 }
 
 /// Turns a run's file and checkpoint into those of its extension, the checkpoint first
@@ -301,8 +268,7 @@ fn start_extension(
         checkpoint::write_atomic(cp_path, &sealed)
             .map_err(|e| fail(&format!("rewriting {}", cp_path.display()), &e))?;
     }
-    crate::format::writer::finish::unfinish(output, new_scene)
-        .map_err(|(what, e)| fail(what, &e))
+    crate::format::writer::finish::unfinish(output, new_scene).map_err(|(what, e)| fail(what, &e))
 }
 
 /// The parts of a checkpoint that `Checkpoint::verify` does not know: the population's

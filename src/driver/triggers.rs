@@ -38,6 +38,26 @@ pub struct Triggers {
 }
 
 impl Triggers {
+    /// The periods `spec` asks for: exchanges for tempering only, step stages with
+    /// `[sampler.step_adapt]` only.
+    pub fn of(spec: &crate::spec::RunSpec) -> Triggers {
+        let rec = &spec.recording;
+        Triggers {
+            sample: Every::sweeps(rec.sample_every),
+            frame: Every::sweeps(rec.frame_every),
+            checkpoint: Every::sweeps(rec.checkpoint_every),
+            exchange: if spec.tempering() {
+                Every::sweeps(spec.exchange_every)
+            } else {
+                Every::never()
+            },
+            step_stage: match &spec.step_adapt {
+                Some(a) => Every::sweeps(a.every),
+                None => Every::never(),
+            },
+        }
+    }
+
     /// The end of the block that starts after sweep `done`: the next sweep at which any
     /// event is due, or the end of the run.
     pub fn block_end(&self, done: u64, sweeps: u64) -> u64 {

@@ -119,8 +119,8 @@ impl Source {
     }
 
     pub(super) fn final_state(&mut self, slot: usize) -> Result<Config, InputError> {
-        let status = crate::format::Status::read(&self.file)
-            .map_or_else(|e| e, |s| s.as_str().to_string());
+        let status =
+            crate::format::Status::read(&self.file).map_or_else(|e| e, |s| s.as_str().to_string());
         if status != "complete" || self.file.dataset("final/positions").is_err() {
             return Err(bad(
                 &self.path,

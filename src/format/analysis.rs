@@ -8,8 +8,8 @@ use std::path::Path;
 
 use crate::analysis::{analyze, Report, RunInfo};
 use crate::error::InputError;
-use crate::os::h5::{attr, attr_str, read_attr_str, write_array};
 use crate::mesh::{Mesh, MAX_P_PLUS_Q};
+use crate::os::h5::{attr, attr_str, read_attr_str, write_array};
 
 fn bad(file: &Path, msg: impl fmt::Display) -> InputError {
     InputError(format!("{}: {msg}", file.display()))

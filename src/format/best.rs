@@ -3,9 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::os::h5::{attr, attr_str};
 use crate::minimize::QuenchReport;
 use crate::model::{Energies, TERM_NAMES};
+use crate::os::h5::{attr, attr_str};
 use crate::sampler::StepRecord;
 
 /// The best configuration seen at a sample (energies are fresh recomputations). Its own

@@ -37,10 +37,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::os::atomic;
 use super::best::Best;
 use crate::error::InputError;
 use crate::mc::{ChainState, MoveStats};
+use crate::os::atomic;
 use crate::sampler::EngineState;
 
 pub const FORMAT: &str = "vesica-checkpoint";

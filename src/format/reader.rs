@@ -12,11 +12,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::os::h5::read_attr_str;
-use crate::format::{Status, FORMAT, FORMAT_VERSION};
 use crate::error::InputError;
+use crate::format::{Status, FORMAT, FORMAT_VERSION};
 use crate::mesh::{Mesh, Vec3};
 use crate::model::TERM_NAMES;
+use crate::os::h5::read_attr_str;
 use crate::scene::{LoadedScene, Scene};
 
 /// An open vesica file (read-only) with its identifying attributes.

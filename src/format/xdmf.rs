@@ -20,10 +20,10 @@ use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::path::{Component, Path, PathBuf};
 
+use crate::error::InputError;
+use crate::format::FORMAT;
 use crate::os::atomic::Staged;
 use crate::os::h5::read_attr_str;
-use crate::format::FORMAT;
-use crate::error::InputError;
 
 fn bad(file: &Path, msg: impl std::fmt::Display) -> InputError {
     InputError(format!("{}: {msg}", file.display()))

@@ -35,10 +35,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
-use crate::rng::philox::{below, philox4x64, unit};
 use super::{metropolis_with, VesicleChain};
 use crate::mesh::{Mesh, Vec3};
 use crate::model::{Displacement, Energies, Material, Model, Term};
+use crate::rng::philox::{below, philox4x64, unit};
 use crate::state::Shell;
 
 /// Vertices (or candidate pairs) per chunk: the unit of parallel work and of the

@@ -2,7 +2,7 @@
 //!
 //! `Model<M, B, L, P>` is generic over the material and the bending, line-tension and
 //! pressure terms; `Absent` fills an unused slot and costs nothing. The run driver picks
-//! the monomorphisation once, from the scene (see `crate::setup::with_model`).
+//! the monomorphisation once, from the scene (see `crate::spec::with_model`).
 
 pub mod bend;
 pub mod line_tension;

@@ -203,10 +203,8 @@ pub(super) fn check_summaries(
         }
     }
     let h5 = dir.join("summary.h5");
-    if h5.exists() {
-        if !super::summary::is_summary(&h5) {
-            return Err(refuse(&h5, "is not a vesica sweep summary"));
-        }
+    if h5.exists() && !super::summary::is_summary(&h5) {
+        return Err(refuse(&h5, "is not a vesica sweep summary"));
     }
     Ok(())
 }

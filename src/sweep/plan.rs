@@ -199,8 +199,8 @@ impl Sweep {
                 .or_insert_with(|| Arc::new(Mesh::icosadeltahedron(p, q)))
                 .clone()
         };
-        let types = crate::setup::resolve_types(&loaded.scene, &mesh, base).map_err(at_point)?;
-        crate::setup::load_initial(&loaded, &mesh, &types).map_err(at_point)?;
+        let types = crate::spec::resolve_types(&loaded.scene, &mesh, base).map_err(at_point)?;
+        crate::spec::load_initial(&loaded, &mesh, &types).map_err(at_point)?;
         Ok(Point {
             index: i,
             values,

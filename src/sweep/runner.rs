@@ -127,8 +127,8 @@ pub fn run_sweep_with(
         let p = sweep.point(i)?;
         // Memory too, before anything is created: named by the sweep file and point.
         let sc = &p.scene.scene;
-        let n = crate::setup::vertex_count(sc.mesh.p, sc.mesh.q) as usize;
-        crate::setup::check_memory(file, sc, n)
+        let n = crate::spec::vertex_count(sc.mesh.p, sc.mesh.q) as usize;
+        crate::spec::check_memory(file, sc, n)
             .map_err(|e| InputError(format!("{} (point {i}: {})", e.0, p.label(&sweep.keys))))?;
     }
     std::fs::create_dir_all(dir)

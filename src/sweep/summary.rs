@@ -12,9 +12,9 @@ use hdf5::types::VarLenUnicode;
 use super::disk::{inspect, status_word};
 use super::{Action, PointReport, Sweep};
 use crate::error::RunError;
+use crate::model::TERM_NAMES;
 use crate::os::atomic::{write_atomically, TempFile};
 use crate::os::h5::{attr, attr_str, attr_vec, write_array};
-use crate::model::TERM_NAMES;
 
 /// The format attribute of `summary.h5`.
 pub const SUMMARY_FORMAT: &str = "vesica-sweep-summary";

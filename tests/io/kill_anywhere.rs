@@ -205,7 +205,10 @@ fn a_swmr_run_killed_hard_is_resumed_without_hdf5_tools() {
         assert!(killed(&o), "{what}: not killed: {}", text(&o));
         if at != "finish:copied" {
             // HDF5 refuses a normal open: the mark is there.
-            assert!(vesica::format::swmr::is_marked(&out), "{what}: no SWMR mark");
+            assert!(
+                vesica::format::swmr::is_marked(&out),
+                "{what}: no SWMR mark"
+            );
         }
         let o = vesica_at(&["resume", s(&out), "-q"], None);
         assert!(o.status.success(), "{what}: {}", text(&o));

@@ -21,9 +21,9 @@ use vesica::mc::{ChainState, SweepOrder, VesicleChain};
 use vesica::mesh::Mesh;
 use vesica::model::{Absent, Bend, Critical, LineTension, Material, Model, SeungNelson, Term};
 use vesica::model::{Typed, Uniform};
-use vesica::sampler::Chain;
 use vesica::rng::stream;
-use vesica::setup::{place_types, TypeInfo};
+use vesica::sampler::Chain;
+use vesica::spec::{place_types, TypeInfo};
 use vesica::state::Shell;
 
 /// Large enough that classes and swap rounds span several chunks (of 16): the phases
@@ -220,8 +220,8 @@ fn swaps_move_types_between_colour_classes_and_conserve_the_totals() {
 #[test]
 fn a_parallel_sweep_equals_its_moves_made_one_at_a_time() {
     use vesica::mc::metropolis_with;
-    use vesica::rng::philox::{philox4x64, unit};
     use vesica::model::Displacement;
+    use vesica::rng::philox::{philox4x64, unit};
     let t = 1e-3;
     let mut chain = one_type_chain();
     run(&mut chain, 3, 3, t);

@@ -7,8 +7,8 @@ use vesica::mc::VesicleChain;
 use vesica::mesh::Mesh;
 use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, Model, SeungNelson, Uniform};
-use vesica::sampler::Chain;
 use vesica::rng::stream;
+use vesica::sampler::Chain;
 use vesica::state::Shell;
 
 #[test]

@@ -12,8 +12,8 @@ use vesica::mesh::Mesh;
 use vesica::model::{Material, Model, Term};
 use vesica::sampler::Chain;
 use vesica::scene::{parse, Scene};
-use vesica::setup::make_chains;
-use vesica::setup::{resolve_types, with_model, TypeInfo, WithModel};
+use vesica::spec::{make_chains, ChainSpec, ModelSpec};
+use vesica::spec::{resolve_types, with_model, TypeInfo, WithModel};
 
 const MOVES: u64 = 1_000_000;
 
@@ -31,7 +31,7 @@ impl WithModel for Stress<'_> {
         model: Model<M, B, L, P>,
     ) -> Self::Output {
         let model = Arc::new(model);
-        let mut chain = make_chains(self.scene, &model, self.types, 1, None)
+        let mut chain = make_chains(&ChainSpec::of(self.scene), &model, self.types, 1, None)
             .pop()
             .unwrap();
         let n = model.mesh.n_vertices() as u64;
@@ -74,7 +74,7 @@ fn case(name: &str, text: &str, t: f64) -> f64 {
     let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
     let types = resolve_types(&scene, &mesh, Path::new(name)).unwrap();
     let (drift, e, acc, swap) = with_model(
-        &scene,
+        &ModelSpec::of(&scene),
         mesh,
         &types,
         Stress {

@@ -11,8 +11,8 @@ use vesica::mc::{ChainState, HmcParams, VesicleChain};
 use vesica::mesh::{Mesh, Vec3};
 use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, BendLaw, Critical, Material, Model, SeungNelson, Term, Uniform};
-use vesica::sampler::Chain;
 use vesica::rng::stream;
+use vesica::sampler::Chain;
 use vesica::state::Shell;
 
 type SmoothModel = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;
@@ -511,7 +511,7 @@ fn trajectories_keep_types_and_the_running_energy_of_every_term() {
     // Two types with line tension and pressure: HMC moves positions only, and the
     // running energy it leaves is the fresh one, term by term, alongside local moves.
     use vesica::model::{LineTension, Pressure, Typed};
-    use vesica::setup::{place_types, TypeInfo};
+    use vesica::spec::{place_types, TypeInfo};
     let mesh = Arc::new(Mesh::icosadeltahedron(3, 0));
     let n = mesh.n_vertices();
     let info = |name: &str, eps, kappa, count| TypeInfo {

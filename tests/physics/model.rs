@@ -13,7 +13,7 @@ use vesica::model::{
     Absent, Bend, BendLaw, Critical, Energies, LineTension, Material, Model, Pressure, SeungNelson,
     Term, Typed, Uniform, TERM_NAMES,
 };
-use vesica::setup::Continuum;
+use vesica::spec::Continuum;
 use vesica::state::Shell;
 
 /// A shell with noisy positions and random types (n_types of them).

@@ -25,9 +25,9 @@ use vesica::mc::{ChainState, SweepOrder, VesicleChain, BLOCK, LOOKAHEAD_MIN_VERT
 use vesica::mesh::{Mesh, Vec3};
 use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, Displacement, LineTension, Model, SeungNelson, Typed, Uniform};
-use vesica::sampler::Chain;
 use vesica::rng::stream;
-use vesica::setup::{place_types, TypeInfo};
+use vesica::sampler::Chain;
+use vesica::spec::{place_types, TypeInfo};
 use vesica::state::Shell;
 
 type SnModel = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;

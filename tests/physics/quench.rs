@@ -17,7 +17,7 @@ use vesica::model::{
     Absent, Bend, Critical, LineTension, Material, Model, Pressure, SeungNelson, Term, Typed,
     Uniform,
 };
-use vesica::setup::Continuum;
+use vesica::spec::Continuum;
 use vesica::state::Shell;
 
 /// `x` plus uniform noise in [-noise, noise) per component.

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use vesica::sampler::schedule::ScheduleKind;
 use vesica::sampler::Schedule;
-use vesica::setup::temperature_plan;
+use vesica::spec::temperature_plan;
 
 fn sched(kind: ScheduleKind, a: f64, b: f64) -> Schedule {
     Schedule {

@@ -15,10 +15,10 @@ use std::process::ExitCode;
 use serde::Serialize;
 
 use crate::error::{InputError, RunError};
-use crate::os::h5::read_attr_str;
-use crate::os::provenance::{self, Provenance};
 use crate::format::reader::VesicaFile;
 use crate::model::TERM_NAMES;
+use crate::os::h5::read_attr_str;
+use crate::os::provenance::{self, Provenance};
 
 /// Name-value pairs kept in order, written to JSON as an object (`{"stretch": 1e-3}`).
 #[derive(Debug, Clone, Default)]
@@ -231,7 +231,10 @@ fn slots(f: &VesicaFile, complete: bool, n: f64, r: usize) -> Vec<SlotInfo> {
         .map(|k| {
             let analysis = f
                 .file
-                .group(&format!("analysis/{}", crate::format::analysis::group_name(k)))
+                .group(&format!(
+                    "analysis/{}",
+                    crate::format::analysis::group_name(k)
+                ))
                 .ok();
             SlotInfo {
                 slot: k,

@@ -4,9 +4,9 @@
 //! (and its size in [`final_bytes`]).
 
 use super::records::Final;
-use crate::os::h5::{attr, attr_str, write_array};
 use crate::minimize::StopCriterion;
 use crate::model::Energies;
+use crate::os::h5::{attr, attr_str, write_array};
 
 /// What the final records' datasets are shaped by: the energy terms present, the
 /// temperature slots and the vertices.

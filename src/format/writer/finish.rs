@@ -25,11 +25,11 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use crate::format::writer::{write_final_records, Final, FinalLayout};
 use crate::format::Status;
 use crate::os::atomic::TempFile;
 use crate::os::fault::{describe_h5, describe_io, human_bytes, kill_point};
 use crate::os::h5::attr;
-use crate::format::writer::{write_final_records, Final, FinalLayout};
 
 /// The copy the finish writes: `OUT.h5.finishing`. Only the holder of the output's lock
 /// writes it; one left by a killed process is the next holder's to remove.
@@ -165,8 +165,8 @@ const REWRITTEN: [&str; 10] = [
 pub fn unfinish(output: &Path, new_scene: &str) -> Result<(), (&'static str, String)> {
     let staged = TempFile::at(staging_path(output));
     std::fs::copy(output, staged.path()).map_err(|e| ("copying the output", e.to_string()))?;
-    let f = hdf5::File::open_rw(staged.path())
-        .map_err(|e| ("reopening the output", e.to_string()))?;
+    let f =
+        hdf5::File::open_rw(staged.path()).map_err(|e| ("reopening the output", e.to_string()))?;
     let edit = || -> hdf5::Result<()> {
         for g in REWRITTEN {
             if f.link_exists(g) {
@@ -178,7 +178,8 @@ pub fn unfinish(output: &Path, new_scene: &str) -> Result<(), (&'static str, Str
         f.flush()
     };
     edit().map_err(|e| ("preparing the output", e.to_string()))?;
-    f.close().map_err(|e| ("closing the output", e.to_string()))?;
+    f.close()
+        .map_err(|e| ("closing the output", e.to_string()))?;
     kill_point("extend:edited");
     staged
         .persist(output)

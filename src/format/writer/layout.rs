@@ -8,11 +8,11 @@ use std::time::{Duration, Instant};
 use super::records::RunInfo;
 use super::space::{freeze_fd, Space, RECORD_SLACK};
 use super::{Record, Shared};
-use crate::format::{Status, FORMAT, FORMAT_VERSION};
 use crate::format::checkpoint;
+use crate::format::{Status, FORMAT, FORMAT_VERSION};
+use crate::model::Energies;
 use crate::os::fault::{self, describe_h5, describe_io};
 use crate::os::h5::{attr, attr_str, attr_vec, write_array, Series};
-use crate::model::Energies;
 
 /// Why a record was not written.
 pub(super) enum Fail {
@@ -300,9 +300,12 @@ impl FileState {
     pub(super) fn mark_failed(&mut self, why: &str) -> Result<(), Fail> {
         self.ensure(RECORD_SLACK, "marking the output failed")?;
         self.leave_swmr()?;
-        crate::os::provenance::end(self.file()?, Status::Failed.as_str()).map_err(self.h5("the provenance"))?;
+        crate::os::provenance::end(self.file()?, Status::Failed.as_str())
+            .map_err(self.h5("the provenance"))?;
         attr_str(self.file()?, "failure", why).map_err(self.h5("the failure"))?;
-        Status::Failed.write(self.file()?).map_err(self.h5("the status"))?;
+        Status::Failed
+            .write(self.file()?)
+            .map_err(self.h5("the status"))?;
         self.flush()
     }
 
@@ -465,7 +468,9 @@ impl FileState {
                 self.leave_swmr()?;
                 crate::os::provenance::end(self.file()?, Status::Interrupted.as_str())
                     .map_err(self.h5("the provenance"))?;
-                Status::Interrupted.write(self.file()?).map_err(self.h5("the status"))?;
+                Status::Interrupted
+                    .write(self.file()?)
+                    .map_err(self.h5("the status"))?;
                 self.flush()?;
             }
             Record::Failed(why) => self.mark_failed(&why)?,

@@ -32,8 +32,8 @@ use crossbeam_channel::{bounded, Sender};
 use crate::format::checkpoint::Checkpoint;
 use crate::os::fault::{self, human_bytes};
 
-pub mod finish;
 mod finalize;
+pub mod finish;
 mod layout;
 mod records;
 mod space;

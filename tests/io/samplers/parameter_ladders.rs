@@ -3,11 +3,9 @@
 //! the real ensemble, samples each slot's own Boltzmann distribution.
 
 use std::path::Path;
-use std::sync::Arc;
 
 use super::recompute::*;
 use super::*;
-use vesica::mesh::Mesh;
 
 /// Slot s's energies are those of its configuration under values[s] at every frame,
 /// whatever replica the exchanges put there.
@@ -274,13 +272,12 @@ fn equal_ladder_values_accept_every_exchange() {
     let mut loaded = vesica::scene::parse(Path::new("equal.toml"), &text, &[]).unwrap();
     let scene = &mut loaded.scene;
     scene.sampler.parameter_ladder.as_mut().unwrap().values = vec![0.004; 4];
-    let mesh = Arc::new(Mesh::icosadeltahedron(scene.mesh.p, scene.mesh.q));
-    let types = vesica::setup::resolve_types(scene, &mesh, Path::new("equal.toml")).unwrap();
-    let plan = vesica::setup::temperature_plan(scene);
+    let spec =
+        vesica::spec::RunSpec::resolve(Path::new("equal.toml"), scene, Path::new("equal.h5"))
+            .unwrap();
+    let plan = &spec.plan;
     let mut ens = vesica::driver::ensemble::build(
-        scene,
-        mesh,
-        &types,
+        &spec,
         vesica::driver::Start::Fresh {
             ladder: plan.initial_ladder().to_vec(),
             initial: None,
@@ -288,14 +285,15 @@ fn equal_ladder_values_accept_every_exchange() {
     );
     let mut done = 0;
     for _ in 0..60 {
-        ens.run_block(done, 5, &plan);
+        ens.run_block(done, 5, plan);
         done += 5;
-        ens.exchange(&plan.slot_temperatures(ens.ladder(), done - 1));
+        ens.exchange(plan, done - 1, vesica::driver::ensemble::LadderStep::Keep);
     }
-    let st = ens.exchange_stats().unwrap();
+    let end = ens.ending();
+    let st = end.exchange.unwrap();
     assert!(st.attempts.iter().all(|&a| a == 30), "{:?}", st.attempts);
     assert_eq!(st.accepts, st.attempts, "every exchange accepted");
-    assert_ne!(ens.replica_in_slot(), &[0, 1, 2, 3]);
+    assert_ne!(end.replica_in_slot, [0, 1, 2, 3]);
     for rd in ens.read_slots() {
         assert!(rd.drift.abs() < 1e-12 * rd.energy.total().abs());
     }

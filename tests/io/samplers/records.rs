@@ -187,7 +187,8 @@ fn stopped_after(scene: &Path, out: &Path, sweeps: u64) -> vesica::format::check
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let cp = vesica::format::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap();
+    let cp =
+        vesica::format::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap();
     assert_eq!(
         cp.done, sweeps,
         "stopped elsewhere than after its first block"

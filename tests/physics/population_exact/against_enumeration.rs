@@ -7,8 +7,8 @@ use std::sync::OnceLock;
 use super::*;
 use crate::tempering_exact::statistics::chi2_quantile;
 use crate::tempering_exact::{boltzmann, TOP, T_COLD, T_HOT};
-use vesica::sampler::{Chain, Population};
 use vesica::rng::stream;
+use vesica::sampler::{Chain, Population};
 
 /// Replicas, temperature steps (geometric from T_HOT to T_COLD), sweeps after each step,
 /// sweeps at T_HOT before the first.

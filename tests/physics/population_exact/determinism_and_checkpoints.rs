@@ -5,9 +5,9 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::tempering_exact::{T_COLD, T_HOT};
+use vesica::rng::stream;
 use vesica::sampler::schedule::ScheduleKind;
 use vesica::sampler::{Population, PopulationState, Schedule, StepRecord};
-use vesica::rng::stream;
 
 #[derive(Debug, PartialEq)]
 struct Trace {

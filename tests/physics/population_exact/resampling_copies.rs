@@ -2,9 +2,9 @@
 //! ceiling of its expected number and unbiased over repeated draws, and the two schemes'
 //! different joint laws.
 
+use vesica::rng::stream;
 use vesica::sampler::population::copies;
 use vesica::sampler::Resampling;
-use vesica::rng::stream;
 
 #[test]
 fn resampling_keeps_r_and_is_unbiased() {

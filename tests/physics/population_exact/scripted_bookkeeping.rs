@@ -6,8 +6,8 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::opts;
-use vesica::sampler::{Chain, Population, PopulationState, Resampling, Respawn, CLONE_BASE};
 use vesica::rng::stream;
+use vesica::sampler::{Chain, Population, PopulationState, Resampling, Respawn, CLONE_BASE};
 
 /// A chain whose energy the test sets; `id` is inherited by clones.
 #[derive(Clone, Debug)]

@@ -1,8 +1,8 @@
 //! A vesicle chain's clone (`Respawn for VesicleChain`) copies the whole chain and
 //! continues on the stream it is given.
 
-use vesica::sampler::{Chain, Respawn, CLONE_BASE};
 use vesica::rng::stream;
+use vesica::sampler::{Chain, Respawn, CLONE_BASE};
 
 #[test]
 fn vesicle_clone_copies_the_whole_chain_and_continues_on_its_own_stream() {
@@ -10,7 +10,7 @@ fn vesicle_clone_copies_the_whole_chain_and_continues_on_its_own_stream() {
     use vesica::mc::VesicleChain;
     use vesica::mesh::Mesh;
     use vesica::model::{Absent, Bend, Critical, LineTension, Model, Typed};
-    use vesica::setup::{place_types, TypeInfo};
+    use vesica::spec::{place_types, TypeInfo};
     use vesica::state::Shell;
 
     let mesh = Arc::new(Mesh::icosadeltahedron(3, 1));

@@ -27,8 +27,8 @@ use std::sync::OnceLock;
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use vesica::sampler::Chain;
 use vesica::rng::stream;
+use vesica::sampler::Chain;
 
 mod boltzmann_sampling;
 mod determinism;

@@ -3,9 +3,9 @@
 //! draw per attempted pair.
 
 use rand::Rng;
+use vesica::rng::stream;
 use vesica::sampler::tempering::Heading;
 use vesica::sampler::{Chain, Tempering};
-use vesica::rng::stream;
 
 /// A chain whose energy the test sets; it records the temperatures it is swept at.
 struct Scripted {
