@@ -1,4 +1,4 @@
-//! The mixing table of docs/performance.md: for each mesh, model family and sweep order,
+//! The mixing table of lab/performance.md: for each mesh, model family and sweep order,
 //! the attempted moves per CPU second, the integrated autocorrelation time of the energy
 //! and the independent energy samples per CPU second (what a faster sweep must win),
 //! with the bytes per vertex of the data a run holds.

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs give the same output datasets, bit for bit, as another build (the performance
-# work's contract: docs/performance.md). Runs each case below with both binaries, once
+# work's contract: lab/performance.md). Runs each case below with both binaries, once
 # per sweep order in ORDERS (default "random sequential": random made every committed
 # figure, sequential is the default of new scenes), and compares every dataset
 # (scripts/compare_runs.py) and the resolved scene. OLD must know `sampler.order`.

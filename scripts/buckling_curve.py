@@ -39,7 +39,7 @@ def sweep_file(scene, gammas, sweeps, seed):
         f'"sampler.sweeps" = {sweeps}',
         '"sampler.quench" = true',
         # docs/figures/buckling_curve.* were made with the random sweep order, the
-        # default until docs/performance.md's measurements: pinned so that they remake.
+        # default until lab/performance.md's measurements: pinned so that they remake.
         '"sampler.order" = "random"',
         '"output.frame_every" = 1000000',
         '"output.checkpoint_every" = 1000000',

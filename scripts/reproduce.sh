@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 V=target/release/vesica
 # The committed figures were drawn with the random sweep order, the default until the
-# measurements of docs/performance.md: pinned, so that they remake byte for byte.
+# measurements of lab/performance.md: pinned, so that they remake byte for byte.
 # ORDER=sequential draws the single runs (fig1, fig3, fig4, fig7) with today's default;
 # the sweeps (curve, fig6, fig6_paper) pin the order in their sweep files.
 ORDER=${ORDER:-random}

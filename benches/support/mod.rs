@@ -13,7 +13,7 @@ use vesica::sampler::Chain;
 use vesica::scene::parse;
 use vesica::setup::{make_chains, resolve_types, with_model, Continuum, WithModel};
 
-/// The meshes of docs/performance.md: N = 752 .. 400 002.
+/// The meshes of lab/performance.md: N = 752 .. 400 002.
 pub const SIZES: [(u32, u32); 6] = [(5, 5), (12, 3), (18, 10), (30, 30), (100, 0), (200, 0)];
 
 /// Temperature and step of every measurement: the start of the bundled anneals.

@@ -1,7 +1,7 @@
 //! The random order's lookahead on large meshes: the next moves' vertices read from a
 //! copy of the chain's stream and their data asked of the memory system ahead of time.
 //! Timings only: the chain's own draws, and so its trajectory, are unchanged
-//! (docs/performance.md, "The random order's lookahead prefetch").
+//! (lab/performance.md, "The random order's lookahead prefetch").
 
 use rand::RngCore;
 
@@ -10,7 +10,7 @@ use crate::model::{Material, Term};
 
 /// Smallest mesh on which the random order prefetches the next moves' vertices (chains
 /// without type swaps only): below it the shell's data stays in or near the core's L2
-/// and the lookahead costs more than it saves (docs/performance.md has the figures).
+/// and the lookahead costs more than it saves (lab/performance.md has the figures).
 pub const LOOKAHEAD_MIN_VERTICES: usize = 32_000;
 
 /// A hint to the memory system (no effect on any value).

@@ -9,7 +9,7 @@ use crate::model::{Material, Model, Term};
 use crate::state::Shell;
 
 /// Vertices from which an evaluation runs on the rayon pool (`Model::
-/// energy_gradient_smoothed_par`). Measured on 2 idle cores (docs/performance.md): at
+/// energy_gradient_smoothed_par`). Measured on 2 idle cores (lab/performance.md): at
 /// N = 6 042 no gain (the sequential two-loop recursion and line search are as long as
 /// the gradient), at N = 36 002 1.35-1.6x in wall time; the threshold sits between.
 pub const PAR_MIN_VERTICES: usize = 20_000;
@@ -26,7 +26,7 @@ const MAX_TRIALS: u32 = 30;
 const MAX_STEP: f64 = 0.1;
 /// Intermediate stages stop loosely: a force of 1e-5 or a relative decrease of 2.2e-9
 /// in one iteration (scipy's L-BFGS-B defaults, those of the prototype measured in
-/// docs/quench.md).
+/// lab/quench.md).
 const STAGE_FORCE: f64 = 1e-5;
 const STAGE_ENERGY: f64 = 2.2e-9;
 

@@ -25,7 +25,7 @@ use crate::state::Shell;
 /// (1 - cos theta_c is 1.5e-4 at 1 degree, 0.23 at 40): there the penalty is close to
 /// Seung-Nelson bending at half the rigidity, so the continuation starts from the smooth
 /// buckled shape and sharpens it. Chosen by measurement on four Fig. 6 points outside the
-/// benchmark's subset (docs/quench.md): starting at 1e-1 rather than 3e-3 halved the
+/// benchmark's subset (lab/quench.md): starting at 1e-1 rather than 3e-3 halved the
 /// energy found, and the final width 1e-5 left nothing for 3e-6 and 1e-6 to gain.
 pub const SMOOTHING: [f64; 9] = [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5];
 

@@ -21,7 +21,7 @@ pub(super) fn default_sampler_kind() -> SamplerKind {
 }
 /// Sequential: each vertex once per sweep in storage order; it mixes as well per sweep
 /// as random choice and costs less, the more so the larger the shell
-/// (docs/performance.md). Earlier runs, and their files, were random: `parse_stored`.
+/// (lab/performance.md). Earlier runs, and their files, were random: `parse_stored`.
 pub(super) fn default_sweep_order() -> SweepOrder {
     SweepOrder::Sequential
 }
@@ -118,7 +118,7 @@ pub(super) fn default_hmc_adapt() -> bool {
     true
 }
 /// A random-walk Metropolis acceptance in the usual 0.2-0.5 band, chosen before any
-/// measurement (docs/quench.md, "The anneal's tail").
+/// measurement (lab/quench.md, "The anneal's tail").
 pub(super) fn default_step_target() -> f64 {
     0.3
 }

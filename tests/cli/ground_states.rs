@@ -1,4 +1,4 @@
-//! The ground-state benchmark script (scripts/ground_states.py) in its `--quick` form,
+//! The ground-state benchmark script (lab/scripts/ground_states.py) in its `--quick` form,
 //! on the binary built here: every method gets a row per budget with finite numbers,
 //! every run costs its budget in sweep-equivalents, and a rerun finds every run cached.
 //! It asserts nothing about which method wins. Skipped, with a message, when python3 or
@@ -10,7 +10,7 @@ const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 /// The quick subset: one scene (`critical`), these budgets, these methods.
 const BUDGETS: [u32; 2] = [500, 2000];
-/// Leapfrog steps per trajectory (scripts/ground_states.py, `HMC["steps"]`).
+/// Leapfrog steps per trajectory (lab/scripts/ground_states.py, `HMC["steps"]`).
 const HMC_STEPS: f64 = 100.0;
 const METHODS: [&str; 10] = [
     "anneal",
@@ -42,7 +42,7 @@ fn have_python() -> bool {
 
 fn quick(work: &Path) -> String {
     let o = crate::common::command("python3")
-        .arg(Path::new(ROOT).join("scripts/ground_states.py"))
+        .arg(Path::new(ROOT).join("lab/scripts/ground_states.py"))
         .args([
             "--quick",
             "--vesica",

@@ -409,7 +409,7 @@ fn the_random_orders_prefetch_leaves_the_trajectory_unchanged() {
 
 #[test]
 fn memory_per_vertex_is_what_docs_performance_md_states() {
-    // The figures docs/performance.md quotes: exact capacities, no growth slack.
+    // The figures lab/performance.md quotes: exact capacities, no growth slack.
     let model = sn_model(30, 30, 0.3);
     let mesh = model.mesh.clone();
     let n = mesh.n_vertices();

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Whole sweep points (anneal + quench) by two binaries, alternated, with each child's CPU.
 
-    python3 benches/whole_points.py --sweep runs/fig6_paper.toml --old OLD/vesica \
+    python3 lab/scripts/whole_points.py --sweep runs/fig6_paper.toml --old OLD/vesica \
         --new ./target/release/vesica --out whole.csv 92 16 101 [--set KEY=VALUE ...]
 
 Each point I runs as `BINARY sweep SWEEP -o whole_<name> --task-index I -q --force`. To

@@ -1,6 +1,6 @@
 """The ground-state benchmark's report: from the cached runs (WORK/results.jsonl) to
 OUT.csv, the tables and the figures (ground_states_<scene>.png). Called by
-scripts/ground_states.py (also as `--analyze-only`), which passes itself as `gs` for the
+lab/scripts/ground_states.py (also as `--analyze-only`), which passes itself as `gs` for the
 scenes, the methods, the HMC and population settings and the results store.
 """
 import csv

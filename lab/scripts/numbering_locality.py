@@ -10,9 +10,9 @@ lower bound of every read contiguous. Under another vertex numbering the triangl
 renumbered by their smallest new vertex, as a renumbering of the mesh would do.
 
     vesica run runs/quickstart.toml -o big.h5 --set mesh.p=100 --set mesh.q=0 --set sampler.sweeps=1
-    python3 scripts/numbering_locality.py big.h5 [--samples 20000]
+    python3 lab/scripts/numbering_locality.py big.h5 [--samples 20000]
 
-(docs/performance.md, "Vertex numbering", has the figures for (100,0).)
+(lab/performance.md, "Vertex numbering", has the figures for (100,0).)
 """
 import argparse
 import collections

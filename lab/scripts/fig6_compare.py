@@ -2,7 +2,7 @@
 """Fig. 6 rerun against the committed diagram (issue 19's checks): energies, quench
 stopping rules and shape classes, point by point.
 
-    python3 benches/fig6_compare.py DIR [--base docs/figures/fig6_paper_fire.csv] [--markdown]
+    python3 lab/scripts/fig6_compare.py DIR [--base lab/figures/fig6_paper_fire.csv] [--markdown]
 
 DIR is a `vesica sweep` directory of runs/fig6_paper.toml (its summary.csv when the sweep
 is complete; otherwise the complete points' files, classified by `vesica analyze --json
@@ -54,7 +54,7 @@ def read_new(d, vesica):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dir")
-    ap.add_argument("--base", default="docs/figures/fig6_paper_fire.csv")
+    ap.add_argument("--base", default="lab/figures/fig6_paper_fire.csv")
     ap.add_argument("--vesica", default="target/release/vesica")
     a = ap.parse_args()
     base = {int(r["index"]): r for r in csv.DictReader(open(a.base))}

@@ -11,7 +11,7 @@ with every order and SEEDS seeds, and prints one markdown row per scene and orde
 mean final E/N with its standard error over the seeds, and the mean user CPU seconds
 of a run (the whole process: setup, output and quench included).
 
-    python3 benches/anneal_orders.py [--sweeps 20000] [--seeds 4] [--first-seed 1] [--binary target/release/vesica]
+    python3 lab/scripts/anneal_orders.py [--sweeps 20000] [--seeds 4] [--first-seed 1] [--binary target/release/vesica]
         [--scene runs/X.toml ...] [--orders random,sequential] [--set key=value ...]
 
 --scene replaces the three bundled scenes (any scene file, e.g. runs/fig6_paper.toml's
@@ -31,7 +31,7 @@ import tempfile
 
 import h5py
 
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENES = ["quickstart.toml", "critical_angle.toml", "line_tension.toml"]
 ORDERS = ["random", "sequential", "blocked"]
 

@@ -4,7 +4,7 @@
 # (stretch + Seung-Nelson bending, T = 1e-3), divided by 30 N. Extra arguments are
 # passed to `vesica run` (e.g. --set energy.bend=critical).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 V=${VESICA:-target/release/vesica}
 [ -x "$V" ] || cargo build --release
 command -v valgrind >/dev/null || { echo "needs valgrind (apt-get install valgrind)" >&2; exit 1; }

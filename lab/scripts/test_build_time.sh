@@ -2,7 +2,7 @@
 # Build times at two or more commits, measured side by side, ROUNDS times each,
 # alternating (README's test line, docs/architecture.md "Test build time"):
 #
-#   [MODE=test|lib|empty] benches/test_build_time.sh COMMIT COMMIT [COMMIT ...] [ROUNDS]
+#   [MODE=test|lib|empty] lab/scripts/test_build_time.sh COMMIT COMMIT [COMMIT ...] [ROUNDS]
 #
 # MODE=test (default): a fresh `cargo test --release` with the dependencies built
 #   (`cargo clean -p vesica --release`, then build and run), all commits in one target
@@ -11,7 +11,7 @@
 # MODE=empty: `cargo test --release` from an empty target directory, dependencies
 #   included (one target directory per commit, emptied each round).
 #
-# e.g. `benches/test_build_time.sh 1ce56d4 HEAD`: the commit before issue 9's work. ROUNDS
+# e.g. `lab/scripts/test_build_time.sh 1ce56d4 HEAD`: the commit before issue 9's work. ROUNDS
 # (default 2) is a number of at most two digits. A failing test's log is kept (its path
 # is printed) so that a failure under load can be read.
 set -u

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The quench on 1 and 2 threads, alternated (docs/performance.md, "The quench on several
+# The quench on 1 and 2 threads, alternated (lab/performance.md, "The quench on several
 # threads"): wall seconds of `vesica run` of a critical-angle shell whose time is mostly
 # the L-BFGS quench. Run it on an otherwise idle machine.
-#   benches/quench_threads.sh [VESICA] [ROUNDS]
+#   lab/scripts/quench_threads.sh [VESICA] [ROUNDS]
 set -euo pipefail
 V=${1:-target/release/vesica}; R=${2:-3}
 d=$(mktemp -d); trap 'rm -rf "$d"' EXIT

@@ -4,10 +4,10 @@
 On a shared machine only a ratio measured this way means something: each round runs A
 and then B back to back, and the median of the per-round ratios of CPU seconds (user +
 system of the child process) is reported with its quartiles. Used to decide whether a
-build option or a code change pays (docs/performance.md), after checking that both give
+build option or a code change pays (lab/performance.md), after checking that both give
 the same output (scripts/compare_runs.py).
 
-    python3 benches/binaries_side_by_side.py A B [--rounds 7] -- run SCENE [ARGS...]
+    python3 lab/scripts/binaries_side_by_side.py A B [--rounds 7] -- run SCENE [ARGS...]
 
 The output file is a temporary one; `-o` and `--force -q` are added.
 """

@@ -2,10 +2,10 @@
 """The anneal's tail (issue 19 item 3): the paper's fixed step against the step adapted
 per stage ([sampler.step_adapt]), from a ground-state benchmark's results.jsonl.
 
-    python3 scripts/ground_states.py --vesica target/release/vesica --work WORK \\
+    python3 lab/scripts/ground_states.py --vesica target/release/vesica --work WORK \\
         --out WORK/gs --scenes critical two_component line_tension control large \\
         --methods anneal anneal_sa --large-method anneal_sa --budgets 1250 3536 10000
-    python3 benches/anneal_tail.py WORK/results.jsonl [--markdown]
+    python3 lab/scripts/anneal_tail.py WORK/results.jsonl [--markdown]
 
 Per scene and budget (sweeps, equal for both methods): the median quenched E/N of each, and the ratio of their median excess
 over the scene's best energy seen by any run of the benchmark (E - E_best)/N, fixed /

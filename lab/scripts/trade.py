@@ -9,8 +9,8 @@ linearly from the scene's t_start to 0; tempering runs `--replicas` chains on a 
 ladder from t_start/100 to t_start, scaled linearly to 0 over the run (tempering while
 annealing), and reports its best slot.
 
-    python3 scripts/trade.py --out docs/trade            # ~10 min on 2 cores
-    python3 scripts/trade.py --budgets 4000 --seeds 1 --out /tmp/trade   # a quick look
+    python3 lab/scripts/trade.py --out lab/trade            # ~10 min on 2 cores
+    python3 lab/scripts/trade.py --budgets 4000 --seeds 1 --out /tmp/trade   # a quick look
 
 Writes OUT.csv (one row per run), OUT_table.md (the summary table) and OUT.png.
 """
@@ -53,8 +53,8 @@ def run_one(vesica, system, method, budget, seed, replicas, workdir):
     else:
         sets += ["sampler.kind=\"anneal\"", f"sampler.sweeps={budget}",
                  f"sampler.schedule.t_start={t_top}"]
-    # docs/trade.md was measured with the random sweep order (the default until
-    # docs/performance.md's measurements): pinned so that it remakes.
+    # lab/trade.md was measured with the random sweep order (the default until
+    # lab/performance.md's measurements): pinned so that it remakes.
     sets.append('sampler.order="random"')
     cmd = [vesica, "run", scene, "-o", out, "--force", "-q", "--threads", "1", "--seed", str(seed)]
     for s in sets:

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Equal wall time on 2 cores (issue 20): one anneal on both cores (the colour order)
 against the ways vesica used the second core before, on the ground-state benchmark's
-scenes (scripts/ground_states.py: the same scene texts, scoring and quench).
+scenes (lab/scripts/ground_states.py: the same scene texts, scoring and quench).
 
 At budget S (sweeps of one chain of best2), every method costs 2 S sweep-equivalents:
 
@@ -16,16 +16,16 @@ Runs one at a time (each takes both cores): run it on an otherwise idle machine,
 wall time is what it measures. Results are cached one JSON line per run in
 WORK/results.jsonl, so an interrupted benchmark resumes.
 
-    python3 benches/equal_wall.py --vesica target/release/vesica --work WORK \\
+    python3 lab/scripts/equal_wall.py --vesica target/release/vesica --work WORK \\
         [--scenes critical large] [--budgets 1250 3536 10000] [--seeds 8]
-    python3 benches/equal_wall.py --work WORK --analyze-only
-    python3 benches/equal_wall.py --vesica ... --work WORK --quick     # ~1 min smoke run
+    python3 lab/scripts/equal_wall.py --work WORK --analyze-only
+    python3 lab/scripts/equal_wall.py --vesica ... --work WORK --quick     # ~1 min smoke run
 
 The report: per scene, method and budget the median wall seconds, the median excess
 (E - E_best)/N over the best energy any run of the scene found, the fraction of runs
 within the benchmark's target (delta = 0.5% of |E_best/N|), the wall time to reach it
 with 99% probability by repeats, and the speed-up over colour2 with a bootstrap 95%
-interval (scripts/ground_states_report.py's definitions, wall seconds in place of CPU).
+interval (lab/scripts/ground_states_report.py's definitions, wall seconds in place of CPU).
 """
 import argparse
 import json
@@ -34,9 +34,8 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scripts"))
-import ground_states as gs  # noqa: E402
-import ground_states_report as rep  # noqa: E402
+import ground_states as gs  # lab/scripts/ground_states.py, beside this file
+import ground_states_report as rep
 
 METHODS = ["colour2", "anneal1", "best2", "temper2", "pop8"]
 

@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# The "Ground states at equal sweeps" table of docs/performance.md: the paper's method
+# The "Ground states at equal sweeps" table of lab/performance.md: the paper's method
 # (linear anneal + FIRE quench) with the random and the sequential order at the same
 # number of sweeps, on the critical-angle family of Fig. 6. About 50 min on one core.
 #
-#   benches/orders_ground_states.sh [BINARY]
+#   lab/scripts/orders_ground_states.sh [BINARY]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 B=${1:-target/release/vesica}
-run() { python3 benches/anneal_orders.py --binary "$B" --sweeps 20000 --orders random,sequential \
+run() { python3 lab/scripts/anneal_orders.py --binary "$B" --sweeps 20000 --orders random,sequential \
           --scene runs/critical_angle.toml --set sampler.quench=true "$@"; }
 run --seeds 16
 F6="--set mesh.p=18 --set mesh.q=10 --set sampler.quench_tolerance=1e-6 --set sampler.quench_max_iterations=20000"

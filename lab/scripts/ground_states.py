@@ -32,16 +32,16 @@ that the total sweep-equivalents equal the budget), dt = 0.05 adapted towards ac
 Results are cached: one JSON line per finished run in WORK/results.jsonl; rerunning skips
 finished runs, so an interrupted benchmark resumes.
 
-    python3 scripts/ground_states.py --vesica /tmp/vesica-bench/vesica \\
-        --work /tmp/gs_bench --out docs/ground_states   # all scenes, ~1900 CPU s, 2 at a time
-    python3 scripts/ground_states.py ... --scenes critical --budgets 1250 3536 10000 40000
-    python3 scripts/ground_states.py --quick --work DIR --out DIR/gs   # ~20 CPU s
-    python3 scripts/ground_states.py --analyze-only --work DIR --out docs/ground_states
+    python3 lab/scripts/ground_states.py --vesica /tmp/vesica-bench/vesica \\
+        --work /tmp/gs_bench --out lab/ground_states   # all scenes, ~1900 CPU s, 2 at a time
+    python3 lab/scripts/ground_states.py ... --scenes critical --budgets 1250 3536 10000 40000
+    python3 lab/scripts/ground_states.py --quick --work DIR --out DIR/gs   # ~20 CPU s
+    python3 lab/scripts/ground_states.py --analyze-only --work DIR --out lab/ground_states
 
 Writes OUT.csv (every scored run), the tables (--table, default WORK/ground_states_table.md,
 with a verdict line per method that beats or loses to the anneal at the two largest
 budgets) and ground_states_<scene>.png (--figures, default docs/figures/ for
-docs/ground_states, else beside OUT).
+lab/ground_states, else beside OUT).
 """
 import argparse
 import concurrent.futures as cf
@@ -187,7 +187,7 @@ def plan_sweeps(method, budget, c):
     sweep-equivalents (replicas x (sweeps + trajectories x steps x c)). With HMC, k =
     round(per / (40 + steps c)) trajectories (at least 1), sweeps = per - k steps c, and
     every = sweeps // k (about 40), so that the cost matches the budget within about 1%
-    (sweeps // every can exceed k by one; docs/ground_states.csv: 0.998 - 1.012). Where
+    (sweeps // every can exceed k by one; lab/ground_states.csv: 0.998 - 1.012). Where
     one trajectory costs more than the budget per replica, the plan is its floor, one
     sweep and one trajectory: over budget, and flagged so (`over_budget`)."""
     r = replicas_of(method)
@@ -214,8 +214,8 @@ def scene_text(scene, method, sweeps, seed, ladder=None, hmc=True, every=None):
         "step = 0.05",
         "quench = true",
         f"replicas = {replicas_of(method)}",
-        # The committed benchmark (docs/ground_states.md) was measured with the random
-        # order, the default until docs/performance.md's measurements: pinned so it remakes.
+        # The committed benchmark (lab/ground_states.md) was measured with the random
+        # order, the default until lab/performance.md's measurements: pinned so it remakes.
         'order = "random"',
     ]
     if base == "temper4":
@@ -520,7 +520,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--vesica", default="target/release/vesica")
     ap.add_argument("--work", default="/tmp/ground_states")
-    ap.add_argument("--out", default="docs/ground_states")
+    ap.add_argument("--out", default="lab/ground_states")
     ap.add_argument("--quick", action="store_true", help="one scene, 2 budgets, 2 seeds, all methods")
     ap.add_argument("--analyze-only", action="store_true", help="only tabulate and plot WORK/results.jsonl")
     ap.add_argument("--jobs", type=int, default=2, help="runs at once (each one thread)")
@@ -534,12 +534,12 @@ def main():
                     help="methods of the small scenes (default: every base method and its +hmc)")
     ap.add_argument("--keep", action="store_true", help="keep the .h5 files")
     ap.add_argument("--table", default=None, help="markdown tables (default WORK/ground_states_table.md)")
-    ap.add_argument("--figures", default=None, help="figure directory (default docs/figures for docs/ground_states)")
+    ap.add_argument("--figures", default=None, help="figure directory (default docs/figures for lab/ground_states)")
     a = ap.parse_args()
     a.vesica = os.path.abspath(a.vesica)
     if not a.analyze_only:
         run_all(a)
-    # The tables and figures: scripts/ground_states_report.py.
+    # The tables and figures: lab/scripts/ground_states_report.py.
     import ground_states_report
 
     ground_states_report.analyze(a, sys.modules[__name__])

@@ -11,7 +11,7 @@ quenched by every CASE in turn, alternated point by point, one process at a time
 (one sweep at T = 0 from the annealed state, identical for every case since the Monte
 Carlo is the same code, then the quench). A CASE is NAME=BINARY[,KEY=VALUE...], e.g.
 
-    python3 benches/quench_compare.py /tmp/anneal -o docs/quench_compare.csv \
+    python3 lab/scripts/quench_compare.py /tmp/anneal -o lab/quench_compare.csv \
         --case fire=/tmp/old/vesica \
         --case lbfgs=./target/release/vesica,sampler.quench_method=lbfgs
 
@@ -20,7 +20,7 @@ so CPU seconds are the cost on a loaded machine; a case with sampler.quench=fals
 E/N before and after, the cost, the stopping criterion and the force measures. Resumes: a
 (point, case) row already in the CSV is not run again.
 
-    python3 benches/quench_compare.py --report CSV BASE NEW   # the summary, in Markdown
+    python3 lab/scripts/quench_compare.py --report CSV BASE NEW   # the summary, in Markdown
 """
 
 import argparse
