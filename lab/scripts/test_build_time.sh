@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Build times at two or more commits, measured side by side, ROUNDS times each,
-# alternating (README's test line, docs/architecture.md "Test build time"):
+# alternating (README's test line, lab/test_build_time.md):
 #
 #   [MODE=test|lib|empty] lab/scripts/test_build_time.sh COMMIT COMMIT [COMMIT ...] [ROUNDS]
 #
