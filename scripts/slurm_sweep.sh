@@ -93,7 +93,7 @@ WARN_SECONDS=${WARN_SECONDS:-300}
 MAX_RESTARTS=${MAX_RESTARTS:-20}
 export SWEEP OUT VESICA JOBS WARN_SECONDS MAX_RESTARTS
 
-# Exit codes of vesica (README, "Exit codes").
+# Exit codes of vesica (docs/format.md, "Exit codes").
 EXIT_TIME_LIMIT=3
 EXIT_INTERRUPTED=130
 
