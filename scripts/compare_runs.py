@@ -5,6 +5,10 @@ Used to check that a refactor leaves results unchanged: run one scene with the o
 the new binary and compare. Exit 0 if every dataset present in both is identical and
 none is missing from either (attributes, which hold wall-clock figures, are ignored).
 
+It walks the files with plain h5py on purpose: it compares every dataset whatever its
+name, including ones the vesica package does not know (a newer or an older layout), so
+it reads below the package's named readers (vesica.open checks each file first).
+
     python3 scripts/compare_runs.py old.h5 new.h5 [--ignore-missing]
 """
 import argparse
@@ -12,9 +16,11 @@ import sys
 
 import h5py
 import numpy as np
+import vesica
 
 
 def datasets(path):
+    vesica.open(path)  # a vesica file (the package's check and its error message)
     out = {}
     with h5py.File(path, "r") as f:
         f.visititems(lambda name, obj: out.__setitem__(name, obj[()])
@@ -45,4 +51,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    vesica.run_main(main)

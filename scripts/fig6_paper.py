@@ -63,12 +63,14 @@ def edges(v):
 
 
 def quench_capped(d, r):
+    """Whether the point's slot-0 quench stopped at its iteration cap (False for a point
+    file that is missing or unreadable, or has no /quench)."""
+    import vesica
     try:
-        import h5py
-        with h5py.File(os.path.join(d, r["output"]), "r") as f:
-            return not bool(f["quench/converged"][0])
-    except (OSError, KeyError, ImportError):
+        q = vesica.open(os.path.join(d, r["output"])).quench()
+    except vesica.VesicaError:
         return False
+    return q is not None and not bool(q["converged"][0])
 
 
 def diagram(a):
@@ -143,7 +145,6 @@ def typical(rows):
 def montage(a):
     rows = read(a.dir)
     pick = typical(rows)
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
     import vesica
     import matplotlib
     matplotlib.use("Agg")

@@ -16,6 +16,8 @@ import csv
 import os
 import sys
 
+import vesica
+
 CLASSES = ["sphere", "smooth icosahedron", "sharp icosahedron", "irregular polyhedron", "crumpled"]
 COLOURS = ["#4c72b0", "#55a868", "#c44e52", "#8172b2", "#ccb974"]
 
@@ -26,14 +28,14 @@ def fail(msg):
 
 
 def grid_keys(d, columns):
-    """The grid's keys in the sweep file's order."""
-    h5 = os.path.join(d, "summary.h5")
+    """The grid's keys in the sweep file's order: summary.h5's (vesica.grid_keys), else
+    guessed from the CSV's columns."""
     try:
-        import h5py
-        with h5py.File(h5, "r") as f:
-            return [k.decode() if isinstance(k, bytes) else str(k) for k in f.attrs["grid_keys"]]
-    except (ImportError, OSError, KeyError):
-        pass
+        keys = vesica.grid_keys(d)
+    except vesica.VesicaError as e:
+        fail(str(e))
+    if keys:
+        return keys
     inner = columns[1:columns.index("output")] if "output" in columns else columns[1:]
     # Without summary.h5: a `seed` column right after `index` is the point's seed,
     # unless the grid varies it (then it is one of the keys; ambiguous only then).

@@ -25,7 +25,6 @@ import os
 import matplotlib
 matplotlib.use("Agg")
 
-import _vesica_path  # noqa: E402,F401
 import vesica  # noqa: E402
 
 

@@ -93,7 +93,6 @@ if has fig6_paper; then
   # The same two points on the chiral and the achiral shell (gamma 10 000, theta_c 25 and 6).
   python3 - "$D" "$FIG/fig6_paper_chirality.png" <<'PY'
 import os, sys, tempfile
-sys.path.insert(0, "python")
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.image as im

@@ -59,9 +59,13 @@ if ! python3 -c "import setuptools, sys; sys.exit(int(setuptools.__version__.spl
   pip_install "setuptools>=77" || echo "setup: could not install setuptools >= 77" >&2
 fi
 
-# The vesica Python package (python/): `import vesica` from anywhere, notebooks included.
-echo "setup: installing the vesica Python package (pip install ./python)"
-pip_install --no-deps ./python || { echo "setup: pip install ./python failed" >&2; exit 1; }
+# The vesica Python package of this checkout (python/), installed editable: `import vesica`
+# from anywhere (scripts/, notebooks) reads python/vesica as it is here, so the scripts
+# always match the binary built beside them. Skipped when it is already so installed.
+if ! python3 -c 'import os, sys, vesica; sys.exit(os.path.realpath(os.path.dirname(vesica.__file__)) != os.path.realpath("python/vesica"))' >/dev/null 2>&1; then
+  echo "setup: installing the vesica Python package of this checkout (pip install -e ./python)"
+  pip_install --no-deps -e ./python || { echo "setup: pip install -e ./python failed" >&2; exit 1; }
+fi
 
 cargo build --release
 echo "setup: done (binary: target/release/vesica)"

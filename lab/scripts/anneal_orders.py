@@ -29,7 +29,7 @@ import subprocess
 import sys
 import tempfile
 
-import h5py
+import vesica
 
 HERE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENES = ["quickstart.toml", "critical_angle.toml", "line_tension.toml"]
@@ -49,8 +49,8 @@ def run(binary, scene, order, seed, sweeps, out, sets):
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - before
     shape = subprocess.run([binary, "analyze", out, "--json", "--no-write"], check=True,
                            capture_output=True, text=True).stdout
-    with h5py.File(out) as f:
-        e = float(f["final/energy/total"][0]) / int(f.attrs["n_vertices"])
+    run = vesica.open(out)
+    e = run.final(0).energy["total"] / run.n_vertices
     return e, cpu, json.loads(shape)
 
 

@@ -18,7 +18,7 @@ import statistics as st
 import subprocess
 import sys
 
-import h5py
+import vesica
 
 
 
@@ -41,13 +41,11 @@ def read_new(d, vesica):
             if out.returncode != 0:
                 continue
             a = json.loads(out.stdout)
-            with h5py.File(p, "r") as f:
-                e = float(f["best"].attrs["lowest_total"]) / f["final/positions"].shape[-2]
+            run = vesica.open(p)
+            e = float(run.best()["lowest_total"]) / run.n_vertices
             rows[int(name[6:9])] = dict(e=e, cls=a["shape_class"], wall=None)
     for i, r in rows.items():
-        with h5py.File(os.path.join(d, f"point_{i:03d}.h5"), "r") as f:
-            c = f["best"].attrs["quench_criterion"]
-            r["criterion"] = c.decode() if isinstance(c, bytes) else str(c)
+        r["criterion"] = str(vesica.open(os.path.join(d, f"point_{i:03d}.h5")).best()["quench_criterion"])
     return rows
 
 

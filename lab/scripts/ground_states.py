@@ -40,7 +40,7 @@ finished runs, so an interrupted benchmark resumes.
 
 Writes OUT.csv (every scored run), the tables (--table, default WORK/ground_states_table.md,
 with a verdict line per method that beats or loses to the anneal at the two largest
-budgets) and ground_states_<scene>.png (--figures, default docs/figures/ for
+budgets) and ground_states_<scene>.png (--figures, default lab/figures/ for
 lab/ground_states, else beside OUT).
 """
 import argparse
@@ -278,25 +278,26 @@ def run_vesica(vesica, text, path, quench=True, threads=1):
 
 
 def read_result(h5, n):
-    import h5py
+    import vesica
 
-    with h5py.File(h5, "r") as f:
-        b = f["best"].attrs
-        out = dict(
-            e=float(b["lowest_total"]) / n,
-            quench_iterations=int(np.sum(f["quench/iterations"][:])),
-            quench_converged=int(np.min(f["quench/converged"][:])),
-        )
-        if "exchange" in f:
-            out["pair_acceptance"] = [float(x) for x in f["exchange/acceptance"][:]]
-            out["round_trips"] = int(np.sum(f["exchange/round_trips"][:]))
-        if "population" in f:
-            p = f["population"]
-            # A run shorter than one temperature step has no step records.
-            out["families_end"] = int(np.unique(p["ancestors"][:]).size)
-            out["resamplings"] = int(np.sum(p["resampled"][:]))
-            ess = p["ess"][:]
-            out["ess_min"] = float(np.min(ess)) if ess.size else float(len(p["ancestors"]))
+    run = vesica.open(h5)
+    q = run.quench()
+    out = dict(
+        e=float(run.best()["lowest_total"]) / n,
+        quench_iterations=int(np.sum(q["iterations"])),
+        quench_converged=int(np.min(q["converged"])),
+    )
+    ex = run.exchange()
+    if ex is not None:
+        out["pair_acceptance"] = [float(x) for x in ex["pairs"]["acceptance"]]
+        out["round_trips"] = int(np.sum(ex["replicas"]["round_trips"]))
+    p = run.population()
+    if p is not None:
+        # A run shorter than one temperature step has no step records.
+        out["families_end"] = int(np.unique(p["ancestors"]).size)
+        out["resamplings"] = int(np.sum(p["resampled"]))
+        ess = np.atleast_1d(p["ess"])
+        out["ess_min"] = float(np.min(ess)) if ess.size else float(len(p["ancestors"]))
     return out
 
 
@@ -534,7 +535,7 @@ def main():
                     help="methods of the small scenes (default: every base method and its +hmc)")
     ap.add_argument("--keep", action="store_true", help="keep the .h5 files")
     ap.add_argument("--table", default=None, help="markdown tables (default WORK/ground_states_table.md)")
-    ap.add_argument("--figures", default=None, help="figure directory (default docs/figures for lab/ground_states)")
+    ap.add_argument("--figures", default=None, help="figure directory (default lab/figures for lab/ground_states)")
     a = ap.parse_args()
     a.vesica = os.path.abspath(a.vesica)
     if not a.analyze_only:

@@ -85,7 +85,7 @@ def analyze(a, gs):
     rows = list(gs.Store(os.path.join(a.work, "results.jsonl")).rows.values())
     rng = np.random.default_rng(20130307)
     out_dir = os.path.dirname(os.path.abspath(a.out))
-    fig_dir = a.figures or (os.path.join(out_dir, "figures") if os.path.basename(out_dir) == "docs" else out_dir)
+    fig_dir = a.figures or (os.path.join(out_dir, "figures") if os.path.basename(out_dir) in ("docs", "lab") else out_dir)
     os.makedirs(fig_dir, exist_ok=True)
     scenes = [s for s in gs.SCENES if any(r.get("scene") == s and r.get("kind") == "run" for r in rows)]
     table = ["# Ground-state benchmark: tables", ""]

@@ -18,8 +18,8 @@ import argparse
 import collections
 import sys
 
-import h5py
 import numpy as np
+import vesica
 
 LINE, ITEM = 64, 24
 
@@ -84,9 +84,9 @@ def main():
     ap.add_argument("file")
     ap.add_argument("--samples", type=int, default=20000)
     o = ap.parse_args()
-    with h5py.File(o.file) as f:
-        tris = f["mesh/triangles"][()].astype(np.int64)
-        x = f["mesh/initial_positions"][()]
+    mesh = vesica.open(o.file).mesh()
+    tris = mesh.triangles.astype(np.int64)
+    x = mesh.initial_positions
     n = len(x)
     neighbours = [set() for _ in range(n)]
     star = [[] for _ in range(n)]

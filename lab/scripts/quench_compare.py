@@ -33,7 +33,7 @@ import tempfile
 import time
 import tomllib
 
-import h5py
+import vesica
 
 FIELDS = [
     "point", "fvk", "theta_c_deg", "case", "wall_seconds", "cpu_seconds", "energy_before_per_vertex",
@@ -42,17 +42,17 @@ FIELDS = [
 ]
 
 
-def beyond_theta_c(f):
-    """Fraction of edges whose dihedral exceeds theta_c in /final slot 0."""
+def beyond_theta_c(run):
+    """Fraction of edges whose dihedral exceeds theta_c in /final slot 0 (run: vesica.Run)."""
     import numpy as np
 
-    scene = tomllib.loads(f.attrs["scene"])
-    energy = scene.get("energy", {})
+    energy = run.scene.get("energy", {})
     if energy.get("bend") != "critical":
         return ""
     cos_c = np.cos(np.radians(energy["theta_c_deg"]))
-    x = f["final/positions"][0]
-    tri = f["mesh/triangles"][()]
+    x = run.final(0).positions
+    mesh = run.mesh()
+    tri = mesh.triangles
     n = np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]])
     n /= np.linalg.norm(n, axis=1)[:, None]
     # The two triangles of each edge: match the directed edges.
@@ -60,7 +60,7 @@ def beyond_theta_c(f):
     for t, (a, b, c) in enumerate(tri):
         for u, v in ((a, b), (b, c), (c, a)):
             owner[(u, v)] = t
-    cos = [n[owner[(a, b)]] @ n[owner[(b, a)]] for a, b in f["mesh/edges"][()]]
+    cos = [n[owner[(a, b)]] @ n[owner[(b, a)]] for a, b in mesh.edges]
     return float(np.mean(np.array(cos) < cos_c))
 
 
@@ -135,9 +135,9 @@ def main():
     tmp = tempfile.mkdtemp(prefix="quench_compare_")
     for p in points:
         src = os.path.join(a.dir, p)
-        with h5py.File(src, "r") as f:
-            scene = f.attrs["scene"]
-            n = int(f.attrs["n_vertices"])
+        run = vesica.open(src)
+        scene = run.attrs["scene"]
+        n = run.n_vertices
         sc = tomllib.loads(scene)
         scene_path = os.path.join(tmp, "scene.toml")
         # Without the quench keys, so that binaries from before them read it too; each
@@ -166,29 +166,27 @@ def main():
             cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
             if r.returncode != 0:
                 sys.exit(f"{p} {name}: exit {r.returncode}\n{r.stderr}")
-            with h5py.File(res, "r") as f:
-                q = f["quench"]
-                crit = ""
-                if "criterion" in q:
-                    names = q.attrs["criterion_names"]
-                    names = (names.decode() if isinstance(names, bytes) else names).split()
-                    crit = names[int(q["criterion"][0])]
-                row = {
-                    "point": p,
-                    "fvk": sc["material"].get("fvk", ""),
-                    "theta_c_deg": sc["energy"].get("theta_c_deg", ""),
-                    "case": name,
-                    "wall_seconds": f"{wall:.3f}",
-                    "cpu_seconds": f"{cpu:.3f}",
-                    "energy_before_per_vertex": q["energy_before/total"][0] / n,
-                    "energy_after_per_vertex": f["final/energy/total"][0] / n,
-                    "iterations": int(q["iterations"][0]),
-                    "criterion": crit or ("force" if q["converged"][0] else "cap"),
-                    "max_force": q["max_force"][0],
-                    "max_subgradient": q["max_subgradient"][0] if "max_subgradient" in q else "",
-                    "converged": int(q["converged"][0]),
-                    "edges_beyond_theta_c": beyond_theta_c(f),
-                }
+            done_run = vesica.open(res)
+            q = done_run.quench()
+            crit = ""
+            if "criterion" in q:
+                crit = str(q["criterion_names"]).split()[int(q["criterion"][0])]
+            row = {
+                "point": p,
+                "fvk": sc["material"].get("fvk", ""),
+                "theta_c_deg": sc["energy"].get("theta_c_deg", ""),
+                "case": name,
+                "wall_seconds": f"{wall:.3f}",
+                "cpu_seconds": f"{cpu:.3f}",
+                "energy_before_per_vertex": q["energy_before/total"][0] / n,
+                "energy_after_per_vertex": done_run.final(0).energy["total"] / n,
+                "iterations": int(q["iterations"][0]),
+                "criterion": crit or ("force" if q["converged"][0] else "cap"),
+                "max_force": q["max_force"][0],
+                "max_subgradient": q["max_subgradient"][0] if "max_subgradient" in q else "",
+                "converged": int(q["converged"][0]),
+                "edges_beyond_theta_c": beyond_theta_c(done_run),
+            }
             w.writerow(row)
             out.flush()
             print(f"{p} {name}: {wall:.1f} s wall, {cpu:.1f} s CPU, E/N {row['energy_before_per_vertex']:.4e} -> "

@@ -22,8 +22,8 @@ import subprocess
 import sys
 import tempfile
 
-import h5py
 import numpy as np
+import vesica
 
 SYSTEMS = {
     # name: (scene, t_start of the anneal / top of the ladder)
@@ -60,12 +60,13 @@ def run_one(vesica, system, method, budget, seed, replicas, workdir):
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    with h5py.File(out, "r") as f:
-        n = int(f.attrs["n_vertices"])
-        e = f["final/energy/total"][:] / n
-        best = float(e.min())
-        wall = float(f.attrs["wall_seconds"])
-        acc = f["exchange/acceptance"][:] if "exchange" in f else []
+    run = vesica.open(out)
+    attrs = run.attrs
+    n = int(attrs["n_vertices"])
+    best = min(run.final(k).energy["total"] for k in range(run.n_slots)) / n
+    wall = float(attrs["wall_seconds"])
+    ex = run.exchange()
+    acc = ex["pairs"]["acceptance"].tolist() if ex is not None else []
     os.remove(out)
     return dict(system=system, method=method, budget=budget, seed=seed, energy_per_vertex=best,
                 cpu_seconds=wall, exchange_acceptance=" ".join(f"{a:.2f}" for a in acc))

@@ -253,24 +253,47 @@ def check_pictures(run, work, tempering):
         check(isinstance(vesica.NoViewer("x"), ImportError), "NoViewer is an ImportError")
 
 
-def check_shim(path):
-    """scripts/vesica_h5.py, kept for old scripts, re-exports the package's helpers."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    sys.path.insert(0, os.path.join(here, os.pardir, os.pardir, "scripts"))
-    import vesica_h5 as vh
+def check_quench(anneal_h5, work):
+    """run.quench() on a real quenched run (the anneal's own scene, rerun with
+    sampler.quench = true by the binary) against h5py; None on a run without /quench."""
+    import subprocess
 
-    with vh.open_run(path) as f:
-        cfg = vh.read_config(f, 1, -1)
-        s = vh.samples(f)
-        same(cfg.positions, f["frames/positions"][-1, 1], "vesica_h5.read_config")
-        same(s["energy/total"], f["samples/energy/total"][()], "vesica_h5.samples")
-        check(vh.terms(f) == vesica.open(path).terms, "vesica_h5.terms")
-    check(vh.VesicaError is vesica.VesicaError, "one error class")
+    check(vesica.open(anneal_h5).quench() is None, "quench() without /quench")
+    scene = os.path.join(work, "quenched.toml")
+    with open(scene, "w") as fh:
+        fh.write(vesica.open(anneal_h5).attrs["scene"])
+    out = os.path.join(work, "quenched.h5")
+    subprocess.run([vesica.binary(), "run", scene, "-o", out, "-q", "--force",
+                    "--set", "sampler.quench=true"], check=True, stdout=subprocess.DEVNULL)
+    q = vesica.open(out).quench()
+    with h5py.File(out, "r") as f:
+        g = f["quench"]
+        for k in ("iterations", "converged", "max_force", "energy_before/total"):
+            same(q[k], g[k][()], f"quench()[{k!r}]")
+        names = g.attrs["criterion_names"]
+        check(q["criterion_names"] == (names.decode() if isinstance(names, bytes) else names),
+              "quench() criterion_names decoded")
+    check(str(q["criterion_names"]).split()[int(q["criterion"][0])] in
+          ("force", "subgradient", "energy", "precision"), "quench stopped by a rule, not the cap")
+
+
+def check_grid_keys(work):
+    """vesica.grid_keys on summary.h5 files: the keys in order, None without one, a clear
+    error for an HDF5 file that is not a sweep summary."""
+    d = os.path.join(work, "sweep")
+    os.makedirs(d, exist_ok=True)
+    check(vesica.grid_keys(d) is None, "grid_keys without summary.h5")
+    with h5py.File(os.path.join(d, "summary.h5"), "w") as f:
+        f.attrs["format"] = "vesica-sweep-summary"
+        f.attrs["grid_keys"] = np.array([b"material.fvk", b"energy.theta_c_deg"], dtype="S")
+    check(vesica.grid_keys(d) == ["material.fvk", "energy.theta_c_deg"], "grid_keys in order")
+    with h5py.File(os.path.join(d, "summary.h5"), "w") as f:
+        f.attrs["format"] = "vesica"
+    raises(vesica.VesicaError, lambda: vesica.grid_keys(d), "grid_keys of a run file", "not a vesica sweep summary")
 
 
 def main():
     tempering_h5, anneal_h5, work = sys.argv[1:4]
-    check_shim(tempering_h5)
     run = check_run(tempering_h5, tempering=True)
     check_pictures(run, work, tempering=True)
     run = check_run(anneal_h5, tempering=False)
@@ -278,6 +301,8 @@ def main():
     check_groups(anneal_h5, work)
     check_errors(work)
     check_api(anneal_h5, work)
+    check_quench(anneal_h5, work)
+    check_grid_keys(work)
     check(vesica.__version__ == os.environ.get("VESICA_CARGO_VERSION", vesica.__version__),
           f"package {vesica.__version__} against binary {os.environ.get('VESICA_CARGO_VERSION')}")
     print(f"{PASSED} passed, 0 failed")

@@ -7,19 +7,20 @@
     steps, x, types = run.frames(slot=0) # (K,), (K,N,3), (K,N)
     fin = run.final(0)                   # positions, types, temperature, energy, ...
     mesh = run.mesh()                    # triangles, edges, defects, defect_flag
-    run.exchange(), run.analysis(0), run.best(), run.population()   # None when absent
+    run.exchange(), run.analysis(0), run.best(), run.population(), run.quench()   # None when absent
     run.snapshot(0, out="shape.png"); run.plot(out="run.png"); run.view(0)
     vesica.binary(), vesica.example("quickstart.toml")   # the binary, a shipped scene
+    vesica.grid_keys("sweep_dir")        # a sweep's grid keys, from DIR/summary.h5
     vesica.to_gsd(run, "shape.gsd", slot=0, all_frames=True)   # HOOMD GSD (gsd package)
 
 The layout of the file is docs/format.md in the vesica repository; this package is
 described in docs/users.md. Errors a user can fix raise vesica.VesicaError.
 """
 from ._h5 import Config, VesicaError, run_main
-from .run import Final, Frames, Mesh, Run, binary, example, open
+from .run import Final, Frames, Mesh, Run, binary, example, grid_keys, open
 from .view import NoViewer
 from .gsd import to_gsd
 
 __version__ = "0.2.0"  # the binary's (Cargo.toml); tests/cli/python.rs checks
 __all__ = ["open", "Run", "Frames", "Final", "Mesh", "Config", "VesicaError", "NoViewer",
-           "run_main", "binary", "example", "to_gsd", "__version__"]
+           "run_main", "binary", "example", "grid_keys", "to_gsd", "__version__"]

@@ -257,6 +257,14 @@ class Run:
         """/population (population annealing statistics) as a flat dict, or None if absent."""
         return self._group("population")
 
+    def quench(self):
+        """/quench (the final quench of every slot, with ``sampler.quench = true``) as a
+        flat dict, or None for a run without it: per-slot arrays "iterations",
+        "converged", "max_force", ..., "energy_before/total", and the attribute
+        "criterion_names". Files written before the L-BFGS quench lack "criterion",
+        "max_subgradient" and "stages" (docs/format.md, "/quench")."""
+        return self._group("quench")
+
     # ----------------------------------------------------------------------------
     # Pictures
 
@@ -319,6 +327,29 @@ def binary():
         "no vesica binary: set VESICA=/path/to/vesica, or put vesica on the PATH "
         "(`cargo install --path .` in the repository), or build it in the repository this "
         "package is imported from (`cargo build --release`)")
+
+
+def grid_keys(sweep_dir):
+    """The grid's keys of a `vesica sweep` directory, in the sweep file's order (a list
+    of strings: the attribute ``grid_keys`` of DIR/summary.h5), or None when DIR has no
+    summary.h5 yet (it is written with summary.csv once every point is complete). A
+    summary.h5 that is not a vesica sweep summary raises VesicaError."""
+    path = os.path.join(os.fspath(sweep_dir), "summary.h5")
+    if not os.path.isfile(path):
+        return None
+    try:
+        f = h5py.File(path, "r", **_h5._no_lock(True))
+    except OSError as e:
+        raise _h5.VesicaValueError(f"{path}: cannot be read ({' '.join(str(e).split())[:160]})") from None
+    with f:
+        if _h5.attr_str(f, "format") != "vesica-sweep-summary":
+            raise _h5.VesicaValueError(
+                f"{path}: not a vesica sweep summary (root attribute format != \"vesica-sweep-summary\")")
+        keys = f.attrs.get("grid_keys")
+        if keys is None:
+            raise _h5.VesicaValueError(f"{path}: no grid_keys attribute")
+        keys = np.atleast_1d(keys)
+        return [k.decode() if isinstance(k, bytes) else str(k) for k in keys]
 
 
 def example(name):
