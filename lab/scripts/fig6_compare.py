@@ -22,7 +22,7 @@ import vesica
 
 
 
-def read_new(d, vesica):
+def read_new(d, binary):
     summary = os.path.join(d, "summary.csv")
     rows = {}
     if os.path.exists(summary):
@@ -37,7 +37,7 @@ def read_new(d, vesica):
             p = os.path.join(d, name)
             if os.path.exists(p + ".checkpoint"):
                 continue
-            out = subprocess.run([vesica, "analyze", p, "--json", "--no-write"], capture_output=True, text=True)
+            out = subprocess.run([binary, "analyze", p, "--json", "--no-write"], capture_output=True, text=True)
             if out.returncode != 0:
                 continue
             a = json.loads(out.stdout)

@@ -33,7 +33,7 @@ SYSTEMS = {
 METHODS = ["anneal", "anneal + quench", "tempering", "tempering + quench"]
 
 
-def run_one(vesica, system, method, budget, seed, replicas, workdir):
+def run_one(binary, system, method, budget, seed, replicas, workdir):
     scene, t_top = SYSTEMS[system]
     out = os.path.join(workdir, f"{abs(hash((system, method, budget, seed)))}.h5")
     tempering = method.startswith("tempering")
@@ -56,7 +56,7 @@ def run_one(vesica, system, method, budget, seed, replicas, workdir):
     # lab/trade.md was measured with the random sweep order (the default until
     # lab/performance.md's measurements): pinned so that it remakes.
     sets.append('sampler.order="random"')
-    cmd = [vesica, "run", scene, "-o", out, "--force", "-q", "--threads", "1", "--seed", str(seed)]
+    cmd = [binary, "run", scene, "-o", out, "--force", "-q", "--threads", "1", "--seed", str(seed)]
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)

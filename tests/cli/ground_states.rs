@@ -259,7 +259,7 @@ for c in (0.7, 0.5):
 "#;
     let o = crate::common::command("python3")
         .args(["-c", code])
-        .arg(Path::new(ROOT).join("scripts"))
+        .arg(Path::new(ROOT).join("lab/scripts"))
         .output()
         .unwrap();
     let out = String::from_utf8_lossy(&o.stdout).to_string();
