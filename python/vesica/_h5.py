@@ -129,10 +129,6 @@ def _looks_hdf5(path):
         return fh.read(8) == b"\x89HDF\r\n\x1a\n"
 
 
-# Kept under its old name for scripts written against scripts/vesica_h5.py.
-open_run = open_file
-
-
 def decode(v):
     """An attribute value as plain Python: str for strings, int/float for scalars."""
     if isinstance(v, bytes):
