@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 V=target/release/vesica
 # The committed figures were drawn with the random sweep order, the default until the
-# measurements of docs/performance.md: pinned, so that they remake byte for byte.
+# measurements of lab/performance.md: pinned, so that they remake byte for byte.
 # ORDER=sequential draws the single runs (fig1, fig3, fig4, fig7) with today's default;
 # the sweeps (curve, fig6, fig6_paper) pin the order in their sweep files.
 ORDER=${ORDER:-random}
@@ -93,7 +93,6 @@ if has fig6_paper; then
   # The same two points on the chiral and the achiral shell (gamma 10 000, theta_c 25 and 6).
   python3 - "$D" "$FIG/fig6_paper_chirality.png" <<'PY'
 import os, sys, tempfile
-sys.path.insert(0, "python")
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.image as im

@@ -11,7 +11,7 @@ with every order and SEEDS seeds, and prints one markdown row per scene and orde
 mean final E/N with its standard error over the seeds, and the mean user CPU seconds
 of a run (the whole process: setup, output and quench included).
 
-    python3 benches/anneal_orders.py [--sweeps 20000] [--seeds 4] [--first-seed 1] [--binary target/release/vesica]
+    python3 lab/scripts/anneal_orders.py [--sweeps 20000] [--seeds 4] [--first-seed 1] [--binary target/release/vesica]
         [--scene runs/X.toml ...] [--orders random,sequential] [--set key=value ...]
 
 --scene replaces the three bundled scenes (any scene file, e.g. runs/fig6_paper.toml's
@@ -29,9 +29,9 @@ import subprocess
 import sys
 import tempfile
 
-import h5py
+import vesica
 
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENES = ["quickstart.toml", "critical_angle.toml", "line_tension.toml"]
 ORDERS = ["random", "sequential", "blocked"]
 
@@ -49,8 +49,8 @@ def run(binary, scene, order, seed, sweeps, out, sets):
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - before
     shape = subprocess.run([binary, "analyze", out, "--json", "--no-write"], check=True,
                            capture_output=True, text=True).stdout
-    with h5py.File(out) as f:
-        e = float(f["final/energy/total"][0]) / int(f.attrs["n_vertices"])
+    run = vesica.open(out)
+    e = run.final(0).energy["total"] / run.n_vertices
     return e, cpu, json.loads(shape)
 
 

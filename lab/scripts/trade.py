@@ -9,8 +9,8 @@ linearly from the scene's t_start to 0; tempering runs `--replicas` chains on a 
 ladder from t_start/100 to t_start, scaled linearly to 0 over the run (tempering while
 annealing), and reports its best slot.
 
-    python3 scripts/trade.py --out docs/trade            # ~10 min on 2 cores
-    python3 scripts/trade.py --budgets 4000 --seeds 1 --out /tmp/trade   # a quick look
+    python3 lab/scripts/trade.py --out lab/trade            # ~10 min on 2 cores
+    python3 lab/scripts/trade.py --budgets 4000 --seeds 1 --out /tmp/trade   # a quick look
 
 Writes OUT.csv (one row per run), OUT_table.md (the summary table) and OUT.png.
 """
@@ -22,8 +22,8 @@ import subprocess
 import sys
 import tempfile
 
-import h5py
 import numpy as np
+import vesica
 
 SYSTEMS = {
     # name: (scene, t_start of the anneal / top of the ladder)
@@ -33,7 +33,7 @@ SYSTEMS = {
 METHODS = ["anneal", "anneal + quench", "tempering", "tempering + quench"]
 
 
-def run_one(vesica, system, method, budget, seed, replicas, workdir):
+def run_one(binary, system, method, budget, seed, replicas, workdir):
     scene, t_top = SYSTEMS[system]
     out = os.path.join(workdir, f"{abs(hash((system, method, budget, seed)))}.h5")
     tempering = method.startswith("tempering")
@@ -53,19 +53,20 @@ def run_one(vesica, system, method, budget, seed, replicas, workdir):
     else:
         sets += ["sampler.kind=\"anneal\"", f"sampler.sweeps={budget}",
                  f"sampler.schedule.t_start={t_top}"]
-    # docs/trade.md was measured with the random sweep order (the default until
-    # docs/performance.md's measurements): pinned so that it remakes.
+    # lab/trade.md was measured with the random sweep order (the default until
+    # lab/performance.md's measurements): pinned so that it remakes.
     sets.append('sampler.order="random"')
-    cmd = [vesica, "run", scene, "-o", out, "--force", "-q", "--threads", "1", "--seed", str(seed)]
+    cmd = [binary, "run", scene, "-o", out, "--force", "-q", "--threads", "1", "--seed", str(seed)]
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    with h5py.File(out, "r") as f:
-        n = int(f.attrs["n_vertices"])
-        e = f["final/energy/total"][:] / n
-        best = float(e.min())
-        wall = float(f.attrs["wall_seconds"])
-        acc = f["exchange/acceptance"][:] if "exchange" in f else []
+    run = vesica.open(out)
+    attrs = run.attrs
+    n = int(attrs["n_vertices"])
+    best = min(run.final(k).energy["total"] for k in range(run.n_slots)) / n
+    wall = float(attrs["wall_seconds"])
+    ex = run.exchange()
+    acc = ex["pairs"]["acceptance"].tolist() if ex is not None else []
     os.remove(out)
     return dict(system=system, method=method, budget=budget, seed=seed, energy_per_vertex=best,
                 cpu_seconds=wall, exchange_acceptance=" ".join(f"{a:.2f}" for a in acc))

@@ -10,16 +10,16 @@ lower bound of every read contiguous. Under another vertex numbering the triangl
 renumbered by their smallest new vertex, as a renumbering of the mesh would do.
 
     vesica run runs/quickstart.toml -o big.h5 --set mesh.p=100 --set mesh.q=0 --set sampler.sweeps=1
-    python3 scripts/numbering_locality.py big.h5 [--samples 20000]
+    python3 lab/scripts/numbering_locality.py big.h5 [--samples 20000]
 
-(docs/performance.md, "Vertex numbering", has the figures for (100,0).)
+(lab/performance.md, "Vertex numbering", has the figures for (100,0).)
 """
 import argparse
 import collections
 import sys
 
-import h5py
 import numpy as np
+import vesica
 
 LINE, ITEM = 64, 24
 
@@ -84,9 +84,9 @@ def main():
     ap.add_argument("file")
     ap.add_argument("--samples", type=int, default=20000)
     o = ap.parse_args()
-    with h5py.File(o.file) as f:
-        tris = f["mesh/triangles"][()].astype(np.int64)
-        x = f["mesh/initial_positions"][()]
+    mesh = vesica.open(o.file).mesh()
+    tris = mesh.triangles.astype(np.int64)
+    x = mesh.initial_positions
     n = len(x)
     neighbours = [set() for _ in range(n)]
     star = [[] for _ in range(n)]

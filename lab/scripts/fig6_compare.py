@@ -2,7 +2,7 @@
 """Fig. 6 rerun against the committed diagram (issue 19's checks): energies, quench
 stopping rules and shape classes, point by point.
 
-    python3 benches/fig6_compare.py DIR [--base docs/figures/fig6_paper_fire.csv] [--markdown]
+    python3 lab/scripts/fig6_compare.py DIR [--base lab/figures/fig6_paper_fire.csv] [--markdown]
 
 DIR is a `vesica sweep` directory of runs/fig6_paper.toml (its summary.csv when the sweep
 is complete; otherwise the complete points' files, classified by `vesica analyze --json
@@ -18,11 +18,11 @@ import statistics as st
 import subprocess
 import sys
 
-import h5py
+import vesica
 
 
 
-def read_new(d, vesica):
+def read_new(d, binary):
     summary = os.path.join(d, "summary.csv")
     rows = {}
     if os.path.exists(summary):
@@ -37,24 +37,22 @@ def read_new(d, vesica):
             p = os.path.join(d, name)
             if os.path.exists(p + ".checkpoint"):
                 continue
-            out = subprocess.run([vesica, "analyze", p, "--json", "--no-write"], capture_output=True, text=True)
+            out = subprocess.run([binary, "analyze", p, "--json", "--no-write"], capture_output=True, text=True)
             if out.returncode != 0:
                 continue
             a = json.loads(out.stdout)
-            with h5py.File(p, "r") as f:
-                e = float(f["best"].attrs["lowest_total"]) / f["final/positions"].shape[-2]
+            run = vesica.open(p)
+            e = float(run.best()["lowest_total"]) / run.n_vertices
             rows[int(name[6:9])] = dict(e=e, cls=a["shape_class"], wall=None)
     for i, r in rows.items():
-        with h5py.File(os.path.join(d, f"point_{i:03d}.h5"), "r") as f:
-            c = f["best"].attrs["quench_criterion"]
-            r["criterion"] = c.decode() if isinstance(c, bytes) else str(c)
+        r["criterion"] = str(vesica.open(os.path.join(d, f"point_{i:03d}.h5")).best()["quench_criterion"])
     return rows
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("dir")
-    ap.add_argument("--base", default="docs/figures/fig6_paper_fire.csv")
+    ap.add_argument("--base", default="lab/figures/fig6_paper_fire.csv")
     ap.add_argument("--vesica", default="target/release/vesica")
     a = ap.parse_args()
     base = {int(r["index"]): r for r in csv.DictReader(open(a.base))}
