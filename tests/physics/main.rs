@@ -11,5 +11,6 @@ mod model;
 mod orders;
 mod population_exact;
 mod quench;
+mod rooms;
 mod schedule;
 mod tempering_exact;
