@@ -224,17 +224,46 @@ pub fn leapfrog<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     steps: u32,
     dt: f64,
 ) {
+    leapfrog_on(model, shell, p, grad, scratch, steps, dt, false)
+}
+
+/// [`leapfrog`], with the normals and the gradients evaluated on the rayon pool when
+/// `pool` (`Shell::refresh_normals_par`, `Model::energy_gradient_smoothed_par`): the
+/// same trajectory to the bit, since the pool's gradient is the sequential one's bit for
+/// bit (tests/physics/gradient_paths.rs).
+#[allow(clippy::too_many_arguments)]
+pub fn leapfrog_on<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
+    model: &Model<M, B, L, P>,
+    shell: &mut Shell,
+    p: &mut [Vec3],
+    grad: &mut [Vec3],
+    scratch: &mut Vec<Vec3>,
+    steps: u32,
+    dt: f64,
+    pool: bool,
+) {
     let mesh = &*model.mesh;
     let half = 0.5 * dt;
-    model.gradient(shell, grad, scratch);
+    let gradient = |shell: &Shell, grad: &mut [Vec3], scratch: &mut Vec<Vec3>| {
+        if pool {
+            model.energy_gradient_smoothed_par(shell, 0.0, grad, scratch);
+        } else {
+            model.gradient(shell, grad, scratch);
+        }
+    };
+    gradient(shell, grad, scratch);
     for s in 0..steps {
         let kick = if s == 0 { half } else { dt };
         for ((x, pv), g) in shell.x.iter_mut().zip(p.iter_mut()).zip(grad.iter()) {
             *pv -= kick * g;
             *x += dt * *pv;
         }
-        shell.refresh_normals(mesh);
-        model.gradient(shell, grad, scratch);
+        if pool {
+            shell.refresh_normals_par(mesh);
+        } else {
+            shell.refresh_normals(mesh);
+        }
+        gradient(shell, grad, scratch);
     }
     if steps > 0 {
         for (pv, g) in p.iter_mut().zip(grad.iter()) {

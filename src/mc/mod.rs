@@ -377,7 +377,12 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
         let e0 = self.model.energies(&self.shell);
         hmc::draw_momenta(&mut self.rng, &mut b.p, t);
         let k0 = hmc::kinetic(&b.p);
-        hmc::leapfrog(
+        // On the pool when this chain has it and the shell is large enough: the same
+        // trajectory to the bit.
+        let pool = self.parallel
+            && rayon::current_num_threads() > 1
+            && self.shell.x.len() >= crate::model::PAR_MIN_VERTICES;
+        hmc::leapfrog_on(
             &self.model,
             &mut self.shell,
             &mut b.p,
@@ -385,6 +390,7 @@ impl<M: Material, B: Term<M>, L: Term<M>, P: Term<M>> VesicleChain<M, B, L, P> {
             &mut b.scratch,
             steps,
             dt,
+            pool,
         );
         let e1 = self.model.energies(&self.shell);
         let delta_e = e1.total() - e0.total();

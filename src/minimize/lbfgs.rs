@@ -8,11 +8,7 @@ use crate::mesh::Vec3;
 use crate::model::{Material, Model, Term};
 use crate::state::Shell;
 
-/// Vertices from which an evaluation runs on the rayon pool (`Model::
-/// energy_gradient_smoothed_par`). Measured on 2 idle cores (lab/performance.md): at
-/// N = 6 042 no gain (the sequential two-loop recursion and line search are as long as
-/// the gradient), at N = 36 002 1.35-1.6x in wall time; the threshold sits between.
-pub const PAR_MIN_VERTICES: usize = 20_000;
+pub use crate::model::PAR_MIN_VERTICES;
 
 /// Correction pairs kept (scipy's and most codes' default).
 const MEMORY: usize = 10;

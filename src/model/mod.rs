@@ -36,6 +36,13 @@ pub struct Energies {
 /// Output names of the terms, in the order of `Energies::values`.
 pub const TERM_NAMES: [&str; 4] = ["stretch", "bend", "line_tension", "pressure"];
 
+/// Vertices from which an energy-gradient evaluation (the quench's, HMC's) runs on the
+/// rayon pool (`Model::energy_gradient_smoothed_par`). Measured for the quench on 2 idle
+/// cores (lab/performance.md): at N = 6 042 no gain (the sequential two-loop recursion
+/// and line search are as long as the gradient), at N = 36 002 1.35-1.6x in wall time;
+/// the threshold sits between.
+pub const PAR_MIN_VERTICES: usize = 20_000;
+
 impl Energies {
     #[inline(always)]
     pub fn total(&self) -> f64 {

@@ -5,6 +5,7 @@ mod adaptive_ladder;
 mod colour;
 mod equipartition;
 mod extremes;
+mod gradient_paths;
 mod hmc;
 mod mesh;
 mod model;
