@@ -180,7 +180,7 @@ geodesic band: within max(0.75 l, 0.065 <R>) of a defect-to-defect geodesic; fac
 
 /// What the run says about the shell (all optional for constructed shapes).
 #[derive(Debug, Clone, Default)]
-pub struct RunInfo {
+pub struct AnalysedRun {
     pub source: String,
     pub slot: usize,
     pub gamma: Option<f64>,

@@ -7,13 +7,13 @@ use crate::state::Shell;
 use super::*;
 
 /// Analysis of a shell (its cached normals are not used).
-pub fn analyze_shell(mesh: &Mesh, shell: &Shell, info: &RunInfo) -> Report {
+pub fn analyze_shell(mesh: &Mesh, shell: &Shell, info: &AnalysedRun) -> Report {
     analyze(mesh, &shell.x, &shell.types, info)
 }
 
 /// Analysis of the configuration `x` (one position per mesh vertex) with vertex types
 /// `types` (empty slice: all type 0).
-pub fn analyze(mesh: &Mesh, x: &[Vec3], types: &[u8], info: &RunInfo) -> Report {
+pub fn analyze(mesh: &Mesh, x: &[Vec3], types: &[u8], info: &AnalysedRun) -> Report {
     analyze_with(mesh, x, types, info, &Thresholds::default())
 }
 
@@ -22,7 +22,7 @@ pub fn analyze_with(
     mesh: &Mesh,
     x: &[Vec3],
     types: &[u8],
-    info: &RunInfo,
+    info: &AnalysedRun,
     th: &Thresholds,
 ) -> Report {
     assert_eq!(x.len(), mesh.n_vertices(), "one position per vertex");

@@ -6,7 +6,7 @@
 use std::fmt;
 use std::path::Path;
 
-use crate::analysis::{analyze, Report, RunInfo};
+use crate::analysis::{analyze, AnalysedRun, Report};
 use crate::error::InputError;
 use crate::mesh::{Mesh, MAX_P_PLUS_Q};
 use crate::os::h5::{attr, attr_str, read_attr_str, write_array};
@@ -52,7 +52,7 @@ pub fn analyze_file(path: &Path, slot: usize, write: bool) -> Result<Report, Inp
             .and_then(|a| a.read_scalar::<f64>())
             .ok();
         (
-            RunInfo {
+            AnalysedRun {
                 source: match from_frame {
                     None => path.display().to_string(),
                     Some((k, step)) => format!(

@@ -23,7 +23,7 @@
 //! u64 b (0: no best), b x 3 f64 positions, b u8 types of the best configuration
 //! ```
 //!
-//! The swapper's `slot` and `pairs` tables follow from its member lists and are rebuilt
+//! The swapper's `index_in_type` and `pairs` tables follow from its member lists and are rebuilt
 //! on reading. `crc32` (CRC-32/ISO-HDLC, crc32fast) covers the body exactly. Per vertex
 //! and chain this is 29 bytes against the 25 of its positions and types (JSON took ~85).
 //!
@@ -175,7 +175,7 @@ pub fn encode_json(cp: &Checkpoint) -> serde_json::Result<Vec<u8>> {
 #[derive(Serialize, Deserialize)]
 struct Tables {
     members: Vec<Vec<u32>>,
-    slot: Vec<u32>,
+    index_in_type: Vec<u32>,
     pairs: Vec<(u8, u8, u64)>,
 }
 
@@ -184,20 +184,20 @@ fn tables(s: &crate::mc::TypeSwapper) -> Result<Tables, String> {
     postcard::from_bytes(&bytes).map_err(|e| e.to_string())
 }
 
-/// The swapper of `n` vertices whose member lists are `members`: `slot` and the
+/// The swapper of `n` vertices whose member lists are `members`: `index_in_type` and the
 /// cumulative pair weights rebuilt. Err if a member is not a vertex or is listed twice.
 fn swapper_from(members: Vec<Vec<u32>>, n: usize) -> Result<crate::mc::TypeSwapper, String> {
-    let mut slot = vec![u32::MAX; n];
+    let mut index_in_type = vec![u32::MAX; n];
     for list in &members {
         for (k, &v) in list.iter().enumerate() {
-            match slot.get_mut(v as usize) {
+            match index_in_type.get_mut(v as usize) {
                 Some(s) if *s == u32::MAX => *s = k as u32,
                 Some(_) => return Err(format!("vertex {v} is listed twice by the swapper")),
                 None => return Err(format!("the swapper lists vertex {v} of {n}")),
             }
         }
     }
-    if slot.contains(&u32::MAX) {
+    if index_in_type.contains(&u32::MAX) {
         return Err("the swapper's member lists miss a vertex".into());
     }
     let mut pairs = Vec::new();
@@ -213,7 +213,7 @@ fn swapper_from(members: Vec<Vec<u32>>, n: usize) -> Result<crate::mc::TypeSwapp
     }
     let t = Tables {
         members,
-        slot,
+        index_in_type,
         pairs,
     };
     let bytes = postcard::to_allocvec(&t).map_err(|e| e.to_string())?;
@@ -919,15 +919,18 @@ fn check_swapper(c: &ChainState, n_types: usize) -> Result<(), String> {
             t.members.len()
         ));
     }
-    if t.slot.len() != n {
-        return Err(format!("{} slots for {n} vertices", t.slot.len()));
+    if t.index_in_type.len() != n {
+        return Err(format!(
+            "{} member indices for {n} vertices",
+            t.index_in_type.len()
+        ));
     }
     let mut total = 0usize;
     for (ty, list) in t.members.iter().enumerate() {
         total += list.len();
         for (k, &v) in list.iter().enumerate() {
             let v = v as usize;
-            if v >= n || c.types[v] as usize != ty || t.slot[v] as usize != k {
+            if v >= n || c.types[v] as usize != ty || t.index_in_type[v] as usize != k {
                 return Err(format!(
                     "member list of type {ty} disagrees with the vertex types"
                 ));

@@ -100,7 +100,8 @@ pub struct MoveStats {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TypeSwapper {
     members: Vec<Vec<u32>>,
-    slot: Vec<u32>,
+    /// Each vertex's index in its type's member list.
+    index_in_type: Vec<u32>,
     /// (type a, type b, cumulative weight) for every pair a < b with n_a n_b > 0.
     pairs: Vec<(u8, u8, u64)>,
 }
@@ -108,9 +109,9 @@ pub struct TypeSwapper {
 impl TypeSwapper {
     pub fn new(types: &[u8], n_types: usize) -> TypeSwapper {
         let mut members = vec![Vec::new(); n_types];
-        let mut slot = vec![0u32; types.len()];
+        let mut index_in_type = vec![0u32; types.len()];
         for (v, &t) in types.iter().enumerate() {
-            slot[v] = members[t as usize].len() as u32;
+            index_in_type[v] = members[t as usize].len() as u32;
             members[t as usize].push(v as u32);
         }
         let mut pairs = Vec::new();
@@ -126,7 +127,7 @@ impl TypeSwapper {
         }
         TypeSwapper {
             members,
-            slot,
+            index_in_type,
             pairs,
         }
     }
@@ -135,7 +136,7 @@ impl TypeSwapper {
         let lists: usize = self.members.iter().map(|m| 4 * m.capacity()).sum();
         lists
             + self.members.capacity() * std::mem::size_of::<Vec<u32>>()
-            + 4 * self.slot.capacity()
+            + 4 * self.index_in_type.capacity()
             + self.pairs.capacity() * std::mem::size_of::<(u8, u8, u64)>()
     }
 
@@ -161,10 +162,10 @@ impl TypeSwapper {
     #[inline(always)]
     fn commit(&mut self, types: &mut [u8], i: usize, j: usize) {
         let (a, b) = (types[i], types[j]);
-        let (si, sj) = (self.slot[i], self.slot[j]);
+        let (si, sj) = (self.index_in_type[i], self.index_in_type[j]);
         self.members[a as usize][si as usize] = j as u32;
         self.members[b as usize][sj as usize] = i as u32;
-        self.slot.swap(i, j);
+        self.index_in_type.swap(i, j);
         types.swap(i, j);
     }
 }

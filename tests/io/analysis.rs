@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use rand::{Rng, SeedableRng};
-use vesica::analysis::{analyze, Report, RunInfo};
+use vesica::analysis::{analyze, AnalysedRun, Report};
 use vesica::format::analysis::{analyze_file, read_report};
 use vesica::mesh::{Mesh, Vec3};
 
@@ -12,8 +12,8 @@ use vesica::mesh::{Mesh, Vec3};
 /// lock (HDF5 opens without close-on-exec): the tests touching files run one at a time.
 static SERIAL: crate::common::Serial = crate::common::Serial::new();
 
-fn info() -> RunInfo {
-    RunInfo::default()
+fn info() -> AnalysedRun {
+    AnalysedRun::default()
 }
 
 /// The projected icosadeltahedron: a sphere up to the lattice.
