@@ -286,17 +286,13 @@ pub fn hmc_params(scene: &Scene) -> Option<HmcParams> {
     })
 }
 
-/// A starting configuration taken from an earlier run (`[initial] from = "old.h5"`):
-/// the stored configuration of its slot, checked against this scene.
-pub type Initial = Configuration;
-
 /// Reads `[initial]`: the final state of a slot of an earlier, complete run, which must
 /// have the same mesh and the same number of vertices of each type.
 pub fn load_initial(
     loaded: &LoadedScene,
     mesh: &Mesh,
     types: &[TypeInfo],
-) -> Result<Option<Initial>, InputError> {
+) -> Result<Option<Configuration>, InputError> {
     match &loaded.scene.initial {
         None => Ok(None),
         Some(i) => {
@@ -313,7 +309,7 @@ fn load_initial_from(
     slot: usize,
     mesh: &Mesh,
     types: &[TypeInfo],
-) -> Result<Initial, InputError> {
+) -> Result<Configuration, InputError> {
     let here = |m: String| InputError::at(source, "initial.from", m);
     let name = from.display();
     // stat first: HDF5 would wait for ever on a FIFO.
@@ -375,7 +371,7 @@ pub fn make_chains<M: Material, B: Term<M>, L: Term<M>, P: Term<M>>(
     model: &Arc<Model<M, B, L, P>>,
     types: &[TypeInfo],
     slots: usize,
-    initial: Option<&Initial>,
+    initial: Option<&Configuration>,
 ) -> Vec<VesicleChain<M, B, L, P>> {
     let hmc = spec.hmc;
     (0..slots)
@@ -696,7 +692,7 @@ impl RunSpec {
     }
 
     /// The configuration `[initial]` names, checked against this run's mesh and types.
-    pub fn load_initial(&self) -> Result<Option<Initial>, InputError> {
+    pub fn load_initial(&self) -> Result<Option<Configuration>, InputError> {
         match &self.initial {
             None => Ok(None),
             Some((from, slot)) => {

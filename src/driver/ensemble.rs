@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use super::quench::{QuenchWatch, Quenched};
 use super::replica::{Configurations, MakeReplicas, Replica};
 use crate::format::best::{Best, PopulationRecord};
+use crate::format::reader::Configuration;
 use crate::format::writer::Frame;
 use crate::mc::{ChainState, MoveStats};
 use crate::minimize::{QuenchOptions, QuenchReport};
@@ -19,7 +20,7 @@ use crate::rng::stream;
 use crate::sampler::{
     EngineState, ExchangeStats, Population, PopulationState, Resampling, TemperaturePlan, Tempering,
 };
-use crate::spec::{with_model, EngineSpec, Initial, RunSpec};
+use crate::spec::{with_model, EngineSpec, RunSpec};
 use crate::state::Shell;
 
 /// One slot's measurement at a sample: the fresh energy, the running energy's drift
@@ -490,7 +491,7 @@ pub enum Start<'a> {
     /// On the sphere with randomly placed types, or every replica from `initial`.
     Fresh {
         ladder: Vec<f64>,
-        initial: Option<&'a Initial>,
+        initial: Option<&'a Configuration>,
     },
     /// Exactly where a checkpoint left them.
     Resume {

@@ -9,12 +9,13 @@ use std::sync::Arc;
 
 use rand_chacha::ChaCha8Rng;
 
+use crate::format::reader::Configuration;
 use crate::mc::{ChainState, MoveStats, VesicleChain};
 use crate::mesh::Vec3;
 use crate::minimize::{self, QuenchOptions, QuenchReport};
 use crate::model::{Energies, Material, Model, Term};
 use crate::sampler::{Chain, Respawn};
-use crate::spec::{make_chains, Initial, RunSpec, WithModel};
+use crate::spec::{make_chains, RunSpec, WithModel};
 use crate::state::Shell;
 
 /// What the engines and the ensemble need of one replica, whatever the energy terms.
@@ -192,7 +193,7 @@ pub enum Configurations<'a> {
     /// `initial`; replica s runs slot s's Hamiltonian.
     Fresh {
         slots: usize,
-        initial: Option<&'a Initial>,
+        initial: Option<&'a Configuration>,
     },
     /// Exactly where a checkpoint left them; replica r runs the Hamiltonian of slot
     /// `slot_of_replica[r]`.
