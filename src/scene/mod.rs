@@ -135,7 +135,3 @@ impl Scene {
 
 #[cfg(test)]
 mod tests;
-#[cfg(test)]
-mod tests_compose;
-#[cfg(test)]
-mod tests_samplers;

@@ -1,8 +1,12 @@
-//! Unit tests of the scene as a whole: the stored text, the ladder's forms, defaults.
+//! Unit tests of the scene: the stored text, the ladder's forms, defaults (here);
+//! composition with `base = "PATH"` (compose.rs); the sampler keys (samplers.rs).
 
 use std::path::Path;
 
 use super::*;
+
+mod compose;
+mod samplers;
 
 /// A small valid one-type scene.
 pub(super) const SMALL: &str = "[mesh]\np = 3\nq = 1\n[material]\neps = 2.0\nfvk = 2000.0\n";
@@ -26,8 +30,8 @@ pub(super) fn err(text: &str) -> String {
 #[test]
 fn stored_scenes_of_earlier_versions_round_trip_exactly() {
     for text in [
-        include_str!("golden/anneal_quickstart.toml"),
-        include_str!("golden/tempering_two_types.toml"),
+        include_str!("../golden/anneal_quickstart.toml"),
+        include_str!("../golden/tempering_two_types.toml"),
     ] {
         let stored = parse_stored(Path::new("OUT.h5:/scene"), text)
             .unwrap()

@@ -1,8 +1,8 @@
 //! Unit tests of the ground-state sampler keys: replicas per kind, [sampler.population],
 //! [sampler.hmc], [sampler.parameter_ladder].
 
-use super::tests::{err, ok, SMALL};
-use super::*;
+use super::{err, ok, SMALL};
+use crate::scene::*;
 
 const TWO_TYPES: &str = "[mesh]\np = 3\nq = 1\n[material]\nline_tension = 0.5\n\
     [[material.types]]\nname = \"a\"\neps = 2.0\nkappa = 0.2\nfraction = 0.8\n\
