@@ -2,27 +2,12 @@
 
 use crate::common::*;
 
-fn read_f64(file: &std::path::Path, name: &str) -> Vec<f64> {
-    hdf5::File::open(file)
-        .unwrap()
-        .dataset(name)
-        .unwrap()
-        .read_raw::<f64>()
-        .unwrap()
-}
-
 #[test]
 fn a_run_writes_the_documented_layout_and_energy_agrees() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "small.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "small.toml");
     let out = dir.path().join("small.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    Run::new(&scene).output(&out).ok();
     let f = hdf5::File::open(&out).unwrap();
     let s = |n: &str| vesica::io::h5::read_attr_str(&f, n).unwrap();
     assert_eq!(s("format"), "vesica");
@@ -77,61 +62,67 @@ fn a_run_writes_the_documented_layout_and_energy_agrees() {
 #[test]
 fn an_existing_output_is_kept_without_force() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "small.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "small.toml");
     let out = dir.path().join("keep.h5");
     std::fs::write(&out, b"precious").unwrap();
-    let o = vesica()
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "-q",
-        ])
-        .output()
-        .unwrap();
+    let o = Run::new(&scene).output(&out).outcome();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    assert!(stderr(&o).contains("--force"));
     assert_eq!(std::fs::read(&out).unwrap(), b"precious");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-        "--force",
-    ]);
+    Run::new(&scene).output(&out).force().ok();
     assert_ne!(std::fs::read(&out).unwrap(), b"precious");
 }
 
 #[test]
 fn bad_scene_values_exit_2_naming_the_key_and_create_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: &[(&str, &str, &str)] = &[
-        ("[mesh]\np = 3\nq = 1", "unknown = 1", "unknown"),
-        ("[mesh]\np = 0\nq = 0", "", "mesh.p"),
-        ("[mesh]\np = 3\nq = 1", "[material]\neps = -1.0\nkappa = 0.1", "material.eps"),
-        ("[mesh]\np = 3\nq = 1", "[material]\neps = 1.0\nkappa = 0.1\nfvk = 3.0", "material.fvk"),
-        ("[mesh]\np = 3\nq = 1", "[material]\neps = \"soft\"\nkappa = 0.1", "material.eps"),
-        ("[mesh]\np = 3\nq = 1", "[material]\neps = 1.0\nkappa = 0.1\n[energy]\nbend = \"critical\"\ntheta_c_deg = 200.0", "energy.theta_c_deg"),
-        ("[mesh]\np = 3\nq = 1", "[material]\neps = 1.0\nkappa = 0.1\n[sampler]\nkind = \"tempering\"\nt_min = 1.0\nt_max = 0.1", "sampler.t_min"),
-        ("[mesh]\np = 3\nq = 1", "[material]\neps = 1.0\nkappa = 0.1\n[sampler]\nstep = 0.0", "sampler.step"),
-        ("[mesh]\np = 3\nq = 1", "[[material.types]]\nname = \"a\"\neps = 1.0\nkappa = 0.1\nfraction = 0.5\n[[material.types]]\nname = \"b\"\neps = 1.0\nkappa = 0.1\nfraction = 0.2", "material.types"),
-        ("[mesh]\np = 3\nq = 1", "[material]\neps = 1.0\nkappa = 0.1\n[sampler.schedule]\nkind = \"exponential\"\nt_start = 1e-3\nt_end = 0.0", "sampler.schedule.t_end"),
+    // One type with kappa given (eps 1, kappa 0.1 on the (3,1) mesh), then one mistake.
+    let valid = || {
+        Scene::new()
+            .mesh(3, 1)
+            .set("material.eps", 1.0)
+            .set("material.kappa", 0.1)
+    };
+    let a = Type {
+        name: "a",
+        eps: 1.0,
+        kappa: 0.1,
+    };
+    let b = Type { name: "b", ..a };
+    let cases: Vec<(Scene, &str)> = vec![
+        (valid().set("unknown", 1), "unknown"),
+        (valid().mesh(0, 0), "mesh.p"),
+        (valid().set("material.eps", -1.0), "material.eps"),
+        (valid().set("material.fvk", 3.0), "material.fvk"),
+        (valid().set("material.eps", "soft"), "material.eps"),
+        (
+            valid()
+                .set("energy.bend", "critical")
+                .set("energy.theta_c_deg", 200.0),
+            "energy.theta_c_deg",
+        ),
+        (
+            valid()
+                .set("sampler.kind", "tempering")
+                .set("sampler.t_min", 1.0)
+                .set("sampler.t_max", 0.1),
+            "sampler.t_min",
+        ),
+        (valid().step(0.0), "sampler.step"),
+        (
+            Scene::new().mesh(3, 1).types(&[a, b], &[0.5, 0.2]),
+            "material.types",
+        ),
+        (
+            valid().schedule("exponential", 1e-3, 0.0),
+            "sampler.schedule.t_end",
+        ),
     ];
-    for (i, (mesh, rest, key)) in cases.iter().enumerate() {
-        let text = if rest.contains("[material") || rest.contains("[[material") {
-            format!("{mesh}\n{rest}\n")
-        } else {
-            format!("{rest}\n{mesh}\n[material]\neps = 1.0\nkappa = 0.1\n")
-        };
-        let scene = write_scene(dir.path(), &format!("bad{i}.toml"), &text);
+    for (i, (bad, key)) in cases.iter().enumerate() {
+        let scene = bad.write(dir.path(), &format!("bad{i}.toml"));
         let out = dir.path().join(format!("bad{i}.h5"));
-        let o = vesica()
-            .args(["run", scene.to_str().unwrap(), "-o", out.to_str().unwrap()])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
+        let o = Run::new(&scene).output(&out).loud().outcome();
+        let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
         assert!(
             err.contains(key),
@@ -154,23 +145,15 @@ fn bad_scene_values_exit_2_naming_the_key_and_create_nothing() {
 #[test]
 fn set_overrides_reach_the_run_and_the_stored_scene() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "small.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "small.toml");
     let out = dir.path().join("set.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-        "--set",
-        "material.fvk=500",
-        "--set",
-        "mesh.p=2",
-        "--set",
-        "sampler.sweeps=20",
-        "--seed",
-        "99",
-    ]);
+    Run::new(&scene)
+        .output(&out)
+        .set("material.fvk", 500)
+        .set("mesh.p", 2)
+        .set("sampler.sweeps", 20)
+        .seed(99)
+        .ok();
     let f = hdf5::File::open(&out).unwrap();
     let gamma: f64 = f.attr("gamma").unwrap().read_scalar().unwrap();
     assert!((gamma - 500.0).abs() < 1e-9);
@@ -182,37 +165,23 @@ fn set_overrides_reach_the_run_and_the_stored_scene() {
     let stored: vesica::scene::Scene = toml::from_str(&text).unwrap();
     assert_eq!(stored.material.fvk, Some(500.0));
     assert_eq!(stored.sampler.sweeps, 20);
-    let o = vesica()
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "-o",
-            dir.path().join("x.h5").to_str().unwrap(),
-            "--set",
-            "material.typo=1",
-        ])
-        .output()
-        .unwrap();
+    let o = Run::new(&scene)
+        .loud()
+        .output(&dir.path().join("x.h5"))
+        .set("material.typo", 1)
+        .outcome();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("typo"));
+    assert!(stderr(&o).contains("typo"));
 }
 
 #[test]
 fn same_seed_gives_bitwise_identical_datasets_for_any_thread_count() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let scene = Scene::tempering().write(dir.path(), "t.toml");
     let mut files = Vec::new();
-    for threads in ["1", "2", "3"] {
+    for threads in [1, 2, 3] {
         let out = dir.path().join(format!("t{threads}.h5"));
-        run_ok(&[
-            "run",
-            scene.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "-q",
-            "--threads",
-            threads,
-        ]);
+        Run::new(&scene).output(&out).threads(threads).ok();
         files.push(datasets(&out));
     }
     assert!(files[0].iter().any(|(n, _)| n == "/exchange/acceptance"));
@@ -228,15 +197,7 @@ fn same_seed_gives_bitwise_identical_datasets_for_any_thread_count() {
     }
     // A different seed gives a different run.
     let out = dir.path().join("other.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-        "--seed",
-        "12",
-    ]);
+    Run::new(&scene).output(&out).seed(12).ok();
     let other = datasets(&out);
     let pos = |v: &Vec<(String, Vec<u8>)>| {
         v.iter()
@@ -264,19 +225,13 @@ fn mesh_command_prints_counts_and_defects() {
 #[test]
 fn the_quench_lowers_every_slot_to_its_force_tolerance() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let scene = Scene::tempering().write(dir.path(), "t.toml");
     let out = dir.path().join("q.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-        "--set",
-        "sampler.quench=true",
-        "--set",
-        "sampler.quench_tolerance=1e-7",
-    ]);
+    Run::new(&scene)
+        .output(&out)
+        .set("sampler.quench", true)
+        .set("sampler.quench_tolerance", 1e-7)
+        .ok();
     let before = read_f64(&out, "quench/energy_before/total");
     let after = read_f64(&out, "final/energy/total");
     let force = read_f64(&out, "quench/max_force");
@@ -300,24 +255,16 @@ fn the_quench_lowers_every_slot_to_its_force_tolerance() {
 #[test]
 fn the_quench_records_what_stopped_it_and_info_shows_it() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let scene = Scene::tempering().write(dir.path(), "t.toml");
     for method in ["lbfgs", "fire"] {
         let out = dir.path().join(format!("{method}.h5"));
-        run_ok(&[
-            "run",
-            s(&scene),
-            "-o",
-            s(&out),
-            "-q",
-            "--set",
-            "sampler.quench=true",
-            "--set",
-            "energy.bend=\"critical\"",
-            "--set",
-            "energy.theta_c_deg=6.0",
-            "--set",
-            &format!("sampler.quench_method=\"{method}\""),
-        ]);
+        Run::new(&scene)
+            .output(&out)
+            .set("sampler.quench", true)
+            .set("energy.bend", "\"critical\"")
+            .set("energy.theta_c_deg", "6.0")
+            .set("sampler.quench_method", format!("\"{method}\""))
+            .ok();
         let f = hdf5::File::open(&out).unwrap();
         let q = f.group("quench").unwrap();
         let names: hdf5::types::VarLenUnicode =
@@ -364,21 +311,14 @@ fn the_quench_records_what_stopped_it_and_info_shows_it() {
 #[test]
 fn a_best_that_is_the_final_state_shares_its_quench() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "a.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "a.toml");
     let out = dir.path().join("a.h5");
-    run_ok(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--set",
-        "sampler.quench=true",
-        "--set",
-        "energy.bend=\"critical\"",
-        "--set",
-        "energy.theta_c_deg=5.0",
-    ]);
+    Run::new(&scene)
+        .output(&out)
+        .set("sampler.quench", true)
+        .set("energy.bend", "\"critical\"")
+        .set("energy.theta_c_deg", "5.0")
+        .ok();
     let f = hdf5::File::open(&out).unwrap();
     let best = f.group("best").unwrap();
     let step = |g: &hdf5::Group| g.attr("step").unwrap().read_scalar::<i64>().unwrap();
@@ -419,68 +359,34 @@ fn a_best_that_is_the_final_state_shares_its_quench() {
 #[test]
 fn a_run_can_start_from_the_final_state_of_another() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let scene = Scene::tempering().write(dir.path(), "t.toml");
     let first = dir.path().join("first.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        first.to_str().unwrap(),
-        "-q",
-    ]);
+    Run::new(&scene).output(&first).ok();
     let second = dir.path().join("second.h5");
-    let from = format!("initial.from=\"{}\"", first.display());
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        second.to_str().unwrap(),
-        "-q",
-        "--set",
-        &from,
-        "--set",
-        "initial.slot=2",
-        "--set",
-        "sampler.kind=\"anneal\"",
-    ]);
+    let from = format!("\"{}\"", first.display());
+    Run::new(&scene)
+        .output(&second)
+        .set("initial.from", &from)
+        .set("initial.slot", 2)
+        .set("sampler.kind", "\"anneal\"")
+        .ok();
     // The second run's first sample is the first run's final slot 2, exactly.
     let e_final = read_f64(&first, "final/energy/total")[2];
     let e0 = read_f64(&second, "samples/energy/total")[0];
     assert_eq!(e_final, e0);
-    let x1 = hdf5::File::open(&first)
-        .unwrap()
-        .dataset("final/positions")
-        .unwrap()
-        .read_raw::<f64>()
-        .unwrap();
-    let x0 = hdf5::File::open(&second)
-        .unwrap()
-        .dataset("frames/positions")
-        .unwrap()
-        .read_raw::<f64>()
-        .unwrap();
+    let x1 = read_f64(&first, "final/positions");
+    let x0 = read_f64(&second, "frames/positions");
     assert_eq!(
         &x1[2 * (x1.len() / 4)..3 * (x1.len() / 4)],
         &x0[..x1.len() / 4]
     );
     // A file of another mesh is refused, naming the key.
-    let o = vesica()
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "-o",
-            dir.path().join("x.h5").to_str().unwrap(),
-            "--set",
-            &from,
-            "--set",
-            "mesh.p=4",
-        ])
-        .output()
-        .unwrap();
+    let o = Run::new(&scene)
+        .loud()
+        .output(&dir.path().join("x.h5"))
+        .set("initial.from", &from)
+        .set("mesh.p", 4)
+        .outcome();
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("initial.from"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(stderr(&o).contains("initial.from"), "{}", stderr(&o));
 }

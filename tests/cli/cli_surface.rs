@@ -40,9 +40,9 @@ fn info_json(file: &Path) -> serde_json::Value {
 #[test]
 fn a_closed_stdout_never_panics_and_a_run_still_writes_its_file() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "small.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "small.toml");
     let reference = dir.path().join("reference.h5");
-    run_ok(&["run", s(&scene), "-o", s(&reference), "-q"]);
+    Run::new(&scene).output(&reference).ok();
 
     // `vesica run S | (exit 0)`: the summary cannot be printed; the file is complete.
     let out = dir.path().join("piped.h5");
@@ -285,19 +285,13 @@ fn completions_and_man_pages_cover_every_command() {
 #[test]
 fn info_summarises_a_complete_tempering_run_from_its_file() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let scene = Scene::tempering().write(dir.path(), "t.toml");
     let out = dir.path().join("t.h5");
-    run_ok(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--threads",
-        "1",
-        "--set",
-        "sampler.quench=true",
-    ]);
+    Run::new(&scene)
+        .output(&out)
+        .threads(1)
+        .set("sampler.quench", true)
+        .ok();
     run_ok(&["analyze", s(&out)]);
     let j = info_json(&out);
     assert_eq!(j["status"], "complete");
@@ -388,8 +382,7 @@ fn wait_for_writer(out: &Path) {
 
 /// A scene that runs for minutes: stopped by the tests long before its end.
 fn long_scene(dir: &Path) -> std::path::PathBuf {
-    let text = SMALL.replace("sweeps = 300", "sweeps = 3000000");
-    write_scene(dir, "long.toml", &text)
+    Scene::small().sweeps(3_000_000).write(dir, "long.toml")
 }
 
 #[test]
@@ -458,9 +451,10 @@ fn info_follows_a_run_through_writing_interrupt_kill_and_resumes() {
 #[test]
 fn provenance_records_the_run_and_each_resume() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "small.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "small.toml");
     let out = dir.path().join("p q.h5");
-    run_ok(&["run", s(&scene), "-o", s(&out), "-q", "--threads", "1"]);
+    // The argument vector as the test below reads it back from the file.
+    Run::new(&scene).output(&out).threads(1).ok();
     let f = hdf5::File::open(&out).unwrap();
     let attr = |n: &str| vesica::io::h5::read_attr_str(&f, n).unwrap();
     let cmd = attr("command_line");

@@ -6,41 +6,11 @@ use std::path::Path;
 use std::process::Output;
 use std::time::{Duration, Instant};
 
-use crate::common::{s, vesica, write_scene};
+use crate::common::{outcome as run, refused, s, stderr as err, vesica, Run, Scene, Type};
 
-const SMALL: &str = r#"
-seed = 2
-[mesh]
-p = 2
-q = 1
-[material]
-eps = 2.0
-fvk = 500.0
-[sampler]
-sweeps = 20
-[output]
-sample_every = 5
-frame_every = 10
-checkpoint_every = 5
-"#;
-
-fn run(args: &[&str]) -> Output {
-    vesica().args(args).output().expect("run vesica")
-}
-
-fn err(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Exit 2 and one line on stderr containing every phrase.
-fn refused(o: &Output, phrases: &[&str]) -> String {
-    let e = err(o);
-    assert_eq!(o.status.code(), Some(2), "exit 2 expected: {e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
-    for p in phrases {
-        assert!(e.contains(p), "says {p:?}: {e}");
-    }
-    e
+/// The smallest run, with a checkpoint every 5 sweeps.
+fn small() -> Scene {
+    Scene::tiny().checkpoint_every(5)
 }
 
 /// `vesica ARGS`, killed if it has not ended after a minute (a hang is the bug).
@@ -65,14 +35,9 @@ fn run_guarded(args: &[&str]) -> Output {
 #[test]
 fn item3_an_extension_beyond_the_largest_total_is_refused() {
     let d = tempfile::tempdir().unwrap();
-    let scene = write_scene(
-        d.path(),
-        "c.toml",
-        &SMALL.replace(
-            "[sampler]\n",
-            "[sampler]\nschedule = { kind = \"constant\", t_start = 1e-4, t_end = 1e-4 }\n",
-        ),
-    );
+    let scene = small()
+        .schedule("constant", 1e-4, 1e-4)
+        .write(d.path(), "c.toml");
     let out = d.path().join("c.h5");
     let o = run(&["run", s(&scene), "-o", s(&out), "-q"]);
     assert!(o.status.success(), "{}", err(&o));
@@ -86,11 +51,9 @@ fn item3_an_extension_beyond_the_largest_total_is_refused() {
 #[test]
 fn item5_an_unreadable_output_says_to_run_the_scene_again() {
     let d = tempfile::tempdir().unwrap();
-    let scene = write_scene(d.path(), "a.toml", SMALL);
+    let scene = small().write(d.path(), "a.toml");
     let out = d.path().join("a.h5");
-    assert!(run(&["run", s(&scene), "-o", s(&out), "-q"])
-        .status
-        .success());
+    Run::new(&scene).output(&out).ok();
     // What a kill leaves of a file HDF5 was writing: its first 96 bytes.
     let bytes = std::fs::read(&out).unwrap();
     std::fs::write(&out, &bytes[..96]).unwrap();
@@ -102,15 +65,14 @@ fn item5_an_unreadable_output_says_to_run_the_scene_again() {
     let o = run(&["info", s(&d.path().join("nope.h5"))]);
     refused(&o, &["nope.h5", "no such file"]);
     // And the advice works.
-    let o = run(&["run", s(&scene), "-o", s(&out), "-q", "--force"]);
-    assert!(o.status.success(), "{}", err(&o));
+    Run::new(&scene).output(&out).force().ok();
 }
 
 #[test]
 fn item6_a_sweep_never_replaces_files_it_did_not_write() {
     let d = tempfile::tempdir().unwrap();
-    write_scene(d.path(), "base.toml", SMALL);
-    let sweep = write_scene(
+    small().write(d.path(), "base.toml");
+    let sweep = crate::common::write_scene(
         d.path(),
         "s.toml",
         "base = \"base.toml\"\n[grid]\n\"material.fvk\" = [300.0]\n",
@@ -153,8 +115,11 @@ fn item6_a_sweep_never_replaces_files_it_did_not_write() {
 #[test]
 fn item7_the_output_is_never_the_scene_or_a_base() {
     let d = tempfile::tempdir().unwrap();
-    let base = write_scene(d.path(), "base.toml", SMALL);
-    let scene = write_scene(d.path(), "top.toml", "base = \"base.toml\"\nseed = 3\n");
+    let base = small().write(d.path(), "base.toml");
+    let scene = Scene::new()
+        .set("base", "base.toml")
+        .seed(3)
+        .write(d.path(), "top.toml");
     for (out, what) in [(&scene, "the scene file"), (&base, "the base scene")] {
         let before = std::fs::read(out).unwrap();
         for force in [false, true] {
@@ -183,7 +148,7 @@ fn item8_devices_and_fifos_are_refused_at_once() {
     assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
     let out = d.path().join("o.h5");
     for base in ["/dev/zero", "/dev/urandom", s(&fifo)] {
-        let scene = write_scene(d.path(), "b.toml", &format!("base = {base:?}\n"));
+        let scene = Scene::new().set("base", base).write(d.path(), "b.toml");
         let o = run_guarded(&["run", s(&scene), "-o", s(&out), "-q"]);
         refused(&o, &["base", "not a regular file"]);
     }
@@ -197,28 +162,21 @@ fn item8_devices_and_fifos_are_refused_at_once() {
 #[test]
 fn item9_a_derived_kappa_out_of_range_is_refused_before_any_file() {
     let d = tempfile::tempdir().unwrap();
-    let scene = write_scene(d.path(), "a.toml", SMALL);
+    let scene = small().write(d.path(), "a.toml");
     let out = d.path().join("a.h5");
-    let o = run(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "--set",
-        "material.fvk=5e-324",
-    ]);
-    refused(
-        &o,
-        &["material.fvk", "5e-324", "out of range", "kappa~ = inf"],
-    );
+    Run::new(&scene)
+        .loud()
+        .output(&out)
+        .set("material.fvk", "5e-324")
+        .refused(&["material.fvk", "5e-324", "out of range", "kappa~ = inf"]);
     assert!(!out.exists());
 }
 
 #[test]
 fn item11_a_sweep_refused_for_memory_names_the_sweep_and_writes_nothing() {
     let d = tempfile::tempdir().unwrap();
-    write_scene(d.path(), "base.toml", SMALL);
-    let sweep = write_scene(
+    small().write(d.path(), "base.toml");
+    let sweep = crate::common::write_scene(
         d.path(),
         "s.toml",
         "base = \"base.toml\"\n[grid]\n\"mesh.p\" = [2, 199]\n[set]\n\"mesh.q\" = 1\n\"sampler.kind\" = \"tempering\"\n\"sampler.replicas\" = 1024\n\"sampler.t_min\" = 1e-4\n\"sampler.t_max\" = 1e-2\n",
@@ -246,17 +204,17 @@ fn seal(body: &str) -> Vec<u8> {
 #[test]
 fn item12_checkpoint_fields_are_range_checked_after_the_checksum() {
     let d = tempfile::tempdir().unwrap();
-    let scene = write_scene(
-        d.path(),
-        "h.toml",
-        &format!("{SMALL}[sampler.hmc]\nevery = 2\nsteps = 4\ndt = 0.02\nadapt = false\n"),
-    );
+    let scene = small()
+        .set("sampler.hmc.every", 2)
+        .set("sampler.hmc.steps", 4)
+        .set("sampler.hmc.dt", 0.02)
+        .set("sampler.hmc.adapt", false)
+        .write(d.path(), "h.toml");
     let out = d.path().join("h.h5");
-    let o = vesica()
-        .args(["run", s(&scene), "-o", s(&out), "-q"])
-        .env(vesica::io::fault::KILL_AT, "checkpoint:written#2")
-        .output()
-        .unwrap();
+    let o = Run::new(&scene)
+        .output(&out)
+        .env(crate::common::KILL_AT, "checkpoint:written#2")
+        .outcome();
     assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", err(&o));
     let cp = crate::common::checkpoint_of(&out);
     // Edited in its JSON form (format_version 2, still read; the run writes binary).
@@ -319,13 +277,11 @@ fn item12_checkpoint_fields_are_range_checked_after_the_checksum() {
 fn item15_a_chain_of_64_bases_is_read_and_65_refused() {
     let d = tempfile::tempdir().unwrap();
     let chain = |dir: &Path, bases: usize| {
-        write_scene(dir, &format!("b{bases}.toml"), SMALL);
+        small().write(dir, &format!("b{bases}.toml"));
         for k in (0..bases).rev() {
-            write_scene(
-                dir,
-                &format!("b{k}.toml"),
-                &format!("base = \"b{}.toml\"\n", k + 1),
-            );
+            Scene::new()
+                .set("base", format!("b{}.toml", k + 1))
+                .write(dir, &format!("b{k}.toml"));
         }
         dir.join("b0.toml")
     };
@@ -347,17 +303,12 @@ fn item15_a_chain_of_64_bases_is_read_and_65_refused() {
 fn item10_a_clean_failure_says_failed_and_why() {
     let d = tempfile::tempdir().unwrap();
     // A pressure whose -P V overflows: a non-finite energy at the first sample.
-    let scene = write_scene(d.path(), "p.toml", SMALL);
+    let scene = small().write(d.path(), "p.toml");
     let out = d.path().join("p.h5");
-    let o = run(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--set",
-        "energy.pressure=1e308",
-    ]);
+    let o = Run::new(&scene)
+        .output(&out)
+        .set("energy.pressure", "1e308")
+        .outcome();
     assert_eq!(o.status.code(), Some(1), "{}", err(&o));
     crate::common::assert_failed(&out);
     let o = run(&["info", s(&out)]);
@@ -373,65 +324,59 @@ fn item10_a_clean_failure_says_failed_and_why() {
 fn item15_small_promises() {
     let d = tempfile::tempdir().unwrap();
     // --max-hours 1e-300: a short number in the message.
-    let scene = write_scene(
-        d.path(),
-        "long.toml",
-        &SMALL.replace("sweeps = 20", "sweeps = 5000"),
-    );
+    let scene = small().sweeps(5000).write(d.path(), "long.toml");
     let out = d.path().join("long.h5");
-    let o = run(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--max-hours",
-        "1e-300",
-    ]);
+    let o = Run::new(&scene)
+        .output(&out)
+        .args(["--max-hours", "1e-300"])
+        .outcome();
     assert_eq!(o.status.code(), Some(3), "{}", err(&o));
     assert!(err(&o).contains("--max-hours 1e-300 "), "{}", err(&o));
     assert!(err(&o).len() < 300, "{}", err(&o));
     // export -o /dev/null: refused, and no /dev/null.ply.
-    let small = write_scene(d.path(), "s.toml", SMALL);
+    let small = small().write(d.path(), "s.toml");
     let done = d.path().join("s.h5");
-    assert!(run(&["run", s(&small), "-o", s(&done), "-q"])
-        .status
-        .success());
+    Run::new(&small).output(&done).ok();
     let had_ply = Path::new("/dev/null.ply").exists();
     let o = run(&["export", s(&done), "--format", "ply", "-o", "/dev/null"]);
     refused(&o, &["/dev/null", "device or FIFO"]);
     assert_eq!(Path::new("/dev/null.ply").exists(), had_ply);
     // Parameter ladders: the mistake named, not a consequence of it.
-    let ladder = |extra: &str, values: &str| {
-        format!(
-            "[mesh]\np = 2\nq = 1\n[material]\nline_tension = 0.01\n[[material.types]]\nname = \"a\"\n\
-             eps = 2.0\nkappa = 0.2\nfraction = 0.5\n[[material.types]]\nname = \"b\"\neps = 2.0\n\
-             kappa = 0.2\nfraction = 0.5\n[sampler]\nkind = \"tempering\"\nt_min = 1e-3\n\
-             t_max = 1e-3\n{extra}[sampler.parameter_ladder]\nkey = \"material.line_tension\"\n\
-             values = {values}\n"
-        )
+    let a = Type {
+        name: "a",
+        eps: 2.0,
+        kappa: 0.2,
     };
-    let l = write_scene(d.path(), "l.toml", &ladder("", "[]"));
+    let b = Type { name: "b", ..a };
+    let ladder = |values: Vec<f64>| {
+        Scene::new()
+            .mesh(2, 1)
+            .line_tension(0.01)
+            .types(&[a, b], &[0.5, 0.5])
+            .set("sampler.kind", "tempering")
+            .set("sampler.t_min", 1e-3)
+            .set("sampler.t_max", 1e-3)
+            .set("sampler.parameter_ladder.key", "material.line_tension")
+            .set("sampler.parameter_ladder.values", values)
+    };
+    let l = ladder(vec![]).write(d.path(), "l.toml");
     refused(
         &run(&["run", s(&l), "-q"]),
         &["sampler.parameter_ladder.values", "has 0 value(s)"],
     );
-    let l = write_scene(
-        d.path(),
-        "l.toml",
-        &ladder("ladder = \"adaptive\"\n", "[0.0, 0.1]"),
-    );
+    let l = ladder(vec![0.0, 0.1])
+        .set("sampler.ladder", "adaptive")
+        .write(d.path(), "l.toml");
     refused(
         &run(&["run", s(&l), "-q"]),
         &["sampler.ladder", "not with a parameter ladder"],
     );
     // SIGTERM while the final records are written: said so, and the run completes.
     let out = d.path().join("t.h5");
-    let o = vesica()
-        .args(["run", s(&small), "-o", s(&out), "-q"])
-        .env(vesica::io::fault::KILL_AT, "finish:copied@TERM")
-        .output()
-        .unwrap();
+    let o = Run::new(&small)
+        .output(&out)
+        .env(crate::common::KILL_AT, "finish:copied@TERM")
+        .outcome();
     assert!(o.status.success(), "{}", err(&o));
     assert!(
         err(&o).contains("while the final records are written"),

@@ -53,23 +53,8 @@ fn package_reads_what_h5py_reads() {
     }
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let t_scene = write_scene(dir.path(), "t.toml", TEMPERING);
-    let a_scene = write_scene(dir.path(), "a.toml", SMALL);
-    let (t, a) = (dir.path().join("t.h5"), dir.path().join("a.h5"));
-    run_ok(&[
-        "run",
-        t_scene.to_str().unwrap(),
-        "-o",
-        t.to_str().unwrap(),
-        "-q",
-    ]);
-    run_ok(&[
-        "run",
-        a_scene.to_str().unwrap(),
-        "-o",
-        a.to_str().unwrap(),
-        "-q",
-    ]);
+    let t = run_scene(dir.path(), "t.toml", &Scene::tempering(), "t.h5");
+    let a = run_scene(dir.path(), "a.toml", &Scene::small(), "a.h5");
     run_ok(&["analyze", t.to_str().unwrap()]);
     let work = dir.path().join("work");
     std::fs::create_dir(&work).unwrap();
@@ -351,27 +336,6 @@ fn package_builds_as_a_wheel() {
     assert!(meta.contains("License-Expression: MIT"), "{meta}");
 }
 
-const WATCHED: &str = r#"
-seed = 2
-[mesh]
-p = 6
-q = 3
-[material]
-eps = 2.0
-fvk = 3000.0
-[sampler]
-sweeps = 2000000
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 0.0
-[output]
-sample_every = 100
-frame_every = 2000
-checkpoint_every = 2000
-swmr = true
-"#;
-
 /// vesica.open(path, swmr=True) on a run being written: each call sees the rows
 /// written so far, and the run has no final state yet.
 const LIVE: &str = r#"
@@ -405,7 +369,11 @@ fn package_reads_a_live_swmr_run() {
     }
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "w.toml", WATCHED);
+    // Minutes long: still writing whatever the machine's speed.
+    let scene = Scene::watched()
+        .sweeps(2_000_000)
+        .swmr()
+        .write(dir.path(), "w.toml");
     let out = dir.path().join("w.h5");
     let mut child = spawn_run(&scene, &out, Duration::from_millis(200));
     let o = crate::common::command("python3")

@@ -30,15 +30,7 @@ fn assert_png(p: &std::path::Path) {
 #[test]
 fn snapshot_and_run_plots_draw_a_real_file() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
-    let out = dir.path().join("t.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    let out = run_scene(dir.path(), "t.toml", &Scene::tempering(), "t.h5");
     let (h5, snap, frame, run) = (
         out.to_str().unwrap(),
         dir.path().join("s.png"),
@@ -87,7 +79,7 @@ fn snapshot_and_run_plots_draw_a_real_file() {
 #[test]
 fn phase_diagram_and_buckling_curve_draw_real_runs() {
     let dir = tempfile::tempdir().unwrap();
-    let base = write_scene(dir.path(), "base.toml", SMALL);
+    let base = Scene::small().write(dir.path(), "base.toml");
     let sweep = write_scene(
         dir.path(),
         "s.toml",
@@ -137,18 +129,10 @@ fn phase_diagram_and_buckling_curve_draw_real_runs() {
 #[test]
 fn compare_runs_tells_identical_runs_from_different_ones() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let scene = Scene::tempering().write(dir.path(), "t.toml");
     let out = |name: &str, seed: &str| {
         let p = dir.path().join(name);
-        run_ok(&[
-            "run",
-            scene.to_str().unwrap(),
-            "-o",
-            p.to_str().unwrap(),
-            "-q",
-            "--seed",
-            seed,
-        ]);
+        Run::new(&scene).output(&p).seed(seed).ok();
         p.to_str().unwrap().to_string()
     };
     let (a, b, c) = (out("a.h5", "1"), out("b.h5", "1"), out("c.h5", "2"));

@@ -76,7 +76,7 @@ fn text(o: &Output) -> String {
 }
 
 fn sweep_file(dir: &Path, sweeps: u64, fvk: &str) -> PathBuf {
-    write_scene(dir, "small.toml", SMALL);
+    Scene::small().write(dir, "small.toml");
     let p = dir.join("sweep.toml");
     std::fs::write(
         &p,

@@ -1,5 +1,25 @@
 //! Helpers shared by the command-line tests (tests/cli and tests/io).
-#![allow(dead_code)]
+//!
+//! A test makes its scene with [`Scene`] (scene.rs: a named scene, then the keys the test
+//! is about), runs it with [`Run`] (run.rs: `vesica run`, its arguments named) or, for the
+//! other commands, [`run_ok`] / [`outcome`], and reads what came out with the readers
+//! below ([`status_of`], [`read_f64`], [`datasets`], [`stderr`]). A full-disk test mounts
+//! a [`Tmpfs`] (disk.rs). Every child process starts from [`command`], so that none
+//! inherits the HDF5 files another test of the same binary has open.
+#![allow(dead_code, unused_imports)]
+
+mod disk;
+mod run;
+mod scene;
+
+pub use disk::Tmpfs;
+pub use run::Run;
+pub use scene::{Scene, Type, HARD, SOFT};
+
+// The library's paths the tests use most, named once here (a module move in src/ is
+// mended in this one place).
+pub use vesica::io::checkpoint;
+pub use vesica::io::fault::KILL_AT;
 
 use std::ffi::OsStr;
 use std::os::unix::process::CommandExt;
@@ -90,23 +110,49 @@ pub fn run_ok(args: &[&str]) -> Output {
     out
 }
 
+/// `vesica ARGS`, whatever its exit.
+pub fn outcome(args: &[&str]) -> Output {
+    vesica().args(args).output().expect("run vesica")
+}
+
+/// `vesica ARGS`, whatever its exit: the exit code and stderr.
+pub fn code_of(args: &[&str]) -> (Option<i32>, String) {
+    let o = outcome(args);
+    (o.status.code(), stderr(&o))
+}
+
+/// A child's stdout as text.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A child's stderr as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A refusal: exit 2 and one line on stderr containing every phrase; that line.
+pub fn refused(o: &Output, phrases: &[&str]) -> String {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "exit 2 expected: {e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
+    for p in phrases {
+        assert!(e.contains(p), "says {p:?}: {e}");
+    }
+    e
+}
+
+/// Writes `text` (a scene file that is not TOML, or a base chain) as `dir/name`.
 pub fn write_scene(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
 }
 
-/// Writes `text` as `dir/scene_name` and runs it (`vesica run ... -q`) into `dir/out_name`.
-pub fn run_scene(dir: &Path, scene_name: &str, text: &str, out_name: &str) -> PathBuf {
-    let scene = write_scene(dir, scene_name, text);
+/// Writes `scene` as `dir/scene_name` and runs it (`vesica run ... -q`) into `dir/out_name`.
+pub fn run_scene(dir: &Path, scene_name: &str, scene: &Scene, out_name: &str) -> PathBuf {
     let out = dir.join(out_name);
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
+    Run::new(&scene.write(dir, scene_name)).output(&out).ok();
     out
 }
 
@@ -115,10 +161,25 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// A text attribute of an open vesica file (`scene`, `status`, `format`, ...).
+pub fn attr_text(f: &hdf5::Location, name: &str) -> String {
+    vesica::io::h5::read_attr_str(f, name).unwrap_or_else(|e| panic!("attribute {name}: {e}"))
+}
+
 /// The `status` attribute of a vesica file: running, interrupted or complete.
 pub fn status_of(file: &Path) -> String {
     let f = hdf5::File::open(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-    vesica::io::h5::read_attr_str(&f, "status").unwrap()
+    attr_text(&f, "status")
+}
+
+/// A dataset of a vesica file as f64s, flat.
+pub fn read_f64(file: &Path, name: &str) -> Vec<f64> {
+    hdf5::File::open(file)
+        .unwrap_or_else(|e| panic!("{}: {e}", file.display()))
+        .dataset(name)
+        .unwrap_or_else(|e| panic!("{}: {name}: {e}", file.display()))
+        .read_raw::<f64>()
+        .unwrap()
 }
 
 /// Status "failed" with a one-line `failure` naming the file: a run stopped cleanly on
@@ -126,76 +187,14 @@ pub fn status_of(file: &Path) -> String {
 pub fn assert_failed(file: &Path) {
     assert_eq!(status_of(file), "failed");
     let f = hdf5::File::open(file).unwrap();
-    let why = vesica::io::h5::read_attr_str(&f, "failure").unwrap();
+    let why = attr_text(&f, "failure");
     assert!(!why.is_empty() && !why.contains('\n'), "{why}");
 }
-
-/// A small annealing scene that runs in well under a second.
-pub const SMALL: &str = r#"
-seed = 7
-[mesh]
-p = 3
-q = 1
-[material]
-eps = 2.0
-fvk = 2000.0
-[sampler]
-sweeps = 300
-step = 0.05
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 0.0
-[output]
-sample_every = 50
-frame_every = 100
-"#;
-
-/// A small two-component tempering scene.
-pub const TEMPERING: &str = r#"
-seed = 11
-[mesh]
-p = 3
-q = 2
-[material]
-line_tension = 0.01
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.2
-fraction = 0.9
-[[material.types]]
-name = "soft"
-eps = 2.0
-kappa = 0.02
-fraction = 0.1
-[sampler]
-kind = "tempering"
-sweeps = 200
-replicas = 4
-t_min = 1e-4
-t_max = 1e-2
-exchange_every = 5
-[output]
-sample_every = 20
-frame_every = 100
-"#;
 
 /// Starts `vesica run SCENE -o OUT -q` in the background (stderr kept for the caller),
 /// waits for its first checkpoint, then `pause` more.
 pub fn spawn_run(scene: &Path, out: &Path, pause: std::time::Duration) -> std::process::Child {
-    let child = vesica()
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "-q",
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn vesica");
+    let child = Run::new(scene).output(out).spawn();
     wait_for(&checkpoint_of(out));
     std::thread::sleep(pause);
     child

@@ -7,66 +7,33 @@
 use std::path::Path;
 
 use crate::common::*;
-use vesica::io::checkpoint;
 
 /// One test at a time (children inherit the HDF5 files this process has open).
 static SERIAL: Serial = Serial::new();
 
 /// Tempering with exchanges every 7 sweeps and samples every 50: blocks of at most 7.
-const TEMPERING: &str = r#"
-seed = 11
-[mesh]
-p = 4
-q = 2
-[material]
-line_tension = 0.002
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.3
-fraction = 0.9
-[[material.types]]
-name = "soft"
-eps = 1.0
-kappa = 0.01
-fraction = 0.1
-[sampler]
-kind = "tempering"
-sweeps = 400
-replicas = 3
-t_min = 1e-4
-t_max = 1.3e-4
-exchange_every = 7
-[output]
-sample_every = 50
-frame_every = 100
-checkpoint_every = 200
-"#;
+fn tempering() -> Scene {
+    Scene::constant()
+        .seed(11)
+        .fractions(&[0.9, 0.1])
+        .sweeps(400)
+        .sample_every(50)
+        .frame_every(100)
+        .checkpoint_every(200)
+}
 
 /// An anneal with blocks of 300 sweeps (no exchanges).
-const ANNEAL: &str = r#"
-seed = 12
-[mesh]
-p = 3
-q = 3
-[material]
-eps = 2.0
-fvk = 800.0
-[sampler]
-sweeps = 900
-quench = true
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 0.0
-[output]
-sample_every = 300
-frame_every = 300
-checkpoint_every = 900
-"#;
-
-fn err(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+fn anneal() -> Scene {
+    Scene::new()
+        .seed(12)
+        .mesh(3, 3)
+        .material(2.0, 800.0)
+        .sweeps(900)
+        .quench()
+        .schedule("linear", 1e-3, 0.0)
+        .sample_every(300)
+        .frame_every(300)
+        .checkpoint_every(900)
 }
 
 /// `vesica ARGS... -q` with VESICA_KILL_AT=`at`.
@@ -74,7 +41,7 @@ fn run_at(args: &[&str], at: &str) -> std::process::Output {
     vesica()
         .args(args)
         .arg("-q")
-        .env(vesica::io::fault::KILL_AT, at)
+        .env(KILL_AT, at)
         .output()
         .unwrap()
 }
@@ -87,23 +54,23 @@ fn done_of(out: &Path) -> u64 {
 fn an_interrupt_inside_a_block_resumes_to_the_bytes_of_an_uninterrupted_run() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    for (name, text) in [("t", TEMPERING), ("a", ANNEAL)] {
-        let scene = write_scene(dir.path(), &format!("{name}.toml"), text);
+    for (name, scene) in [("t", tempering()), ("a", anneal())] {
+        let scene = scene.write(dir.path(), &format!("{name}.toml"));
         let whole = dir.path().join(format!("{name}_whole.h5"));
         run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
         let out = dir.path().join(format!("{name}.h5"));
         // SIGINT at the end of the first chunk (one sweep), inside the first block.
         let o = run_at(&["run", s(&scene), "-o", s(&out)], "chunk#1@INT");
-        assert_eq!(o.status.code(), Some(130), "{name}: {}", err(&o));
+        assert_eq!(o.status.code(), Some(130), "{name}: {}", stderr(&o));
         assert_eq!(status_of(&out), "interrupted");
         assert_eq!(done_of(&out), 1, "{name}: stopped after one sweep");
         // Again in the resumed process: its first chunk is one sweep too.
         let o = run_at(&["resume", s(&out)], "chunk#1@INT");
-        assert_eq!(o.status.code(), Some(130), "{name}: {}", err(&o));
+        assert_eq!(o.status.code(), Some(130), "{name}: {}", stderr(&o));
         assert_eq!(done_of(&out), 2, "{name}: stopped after one more sweep");
         // And once where the chunks have their pace (the third of the process).
         let o = run_at(&["resume", s(&out)], "chunk#3@INT");
-        assert_eq!(o.status.code(), Some(130), "{name}: {}", err(&o));
+        assert_eq!(o.status.code(), Some(130), "{name}: {}", stderr(&o));
         assert!(done_of(&out) > 2);
         run_ok(&["resume", s(&out), "-q"]);
         assert_eq!(status_of(&out), "complete");
@@ -115,16 +82,16 @@ fn an_interrupt_inside_a_block_resumes_to_the_bytes_of_an_uninterrupted_run() {
     }
 }
 
-/// Kills a run of `text` (SIGKILL) right after its second checkpoint; returns the scene,
-/// the killed output and an uninterrupted run's output.
-fn killed_and_whole(dir: &Path, text: &str) -> (std::path::PathBuf, std::path::PathBuf) {
-    let scene = write_scene(dir, "k.toml", text);
+/// Kills a run of `scene` (SIGKILL) right after its second checkpoint; returns the
+/// killed output and an uninterrupted run's output.
+fn killed_and_whole(dir: &Path, scene: &Scene) -> (std::path::PathBuf, std::path::PathBuf) {
+    let scene = scene.write(dir, "k.toml");
     let whole = dir.join("whole.h5");
     run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
     let out = dir.join("k.h5");
     let o = run_at(&["run", s(&scene), "-o", s(&out)], "checkpoint:written#2");
     use std::os::unix::process::ExitStatusExt;
-    assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", err(&o));
+    assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", stderr(&o));
     (out, whole)
 }
 
@@ -132,7 +99,7 @@ fn killed_and_whole(dir: &Path, text: &str) -> (std::path::PathBuf, std::path::P
 fn a_json_checkpoint_of_vesica_0_2_resumes_bitwise() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let (out, whole) = killed_and_whole(dir.path(), TEMPERING);
+    let (out, whole) = killed_and_whole(dir.path(), &tempering());
     let cp_path = checkpoint_of(&out);
     let binary = std::fs::read(&cp_path).unwrap();
     assert!(binary.starts_with(b"{\"format\":\"vesica-checkpoint\",\"format_version\":3,"));
@@ -156,7 +123,7 @@ fn a_json_checkpoint_of_vesica_0_2_resumes_bitwise() {
 fn a_truncated_or_corrupted_binary_checkpoint_is_refused_and_nothing_is_lost() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let (out, whole) = killed_and_whole(dir.path(), TEMPERING);
+    let (out, whole) = killed_and_whole(dir.path(), &tempering());
     let cp_path = checkpoint_of(&out);
     let good = std::fs::read(&cp_path).unwrap();
     let file_before = std::fs::read(&out).unwrap();
@@ -201,8 +168,8 @@ fn a_truncated_or_corrupted_binary_checkpoint_is_refused_and_nothing_is_lost() {
     ];
     for (name, bytes, says) in &cases {
         std::fs::write(&cp_path, bytes).unwrap();
-        let o = vesica().args(["resume", s(&out), "-q"]).output().unwrap();
-        let e = err(&o);
+        let o = outcome(&["resume", s(&out), "-q"]);
+        let e = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{name}: {e}");
         assert!(e.contains(says), "{name}: {e}");
         assert!(
@@ -230,18 +197,18 @@ fn the_binary_checkpoint_is_within_1_2x_of_the_raw_state() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     // N = 4002, 4 replicas, two types.
-    let text = TEMPERING
-        .replace("p = 4\nq = 2", "p = 20\nq = 0")
-        .replace("replicas = 3", "replicas = 4")
-        .replace("sweeps = 400", "sweeps = 6")
-        .replace("sample_every = 50", "sample_every = 2")
-        .replace("frame_every = 100", "frame_every = 2")
-        .replace("checkpoint_every = 200", "checkpoint_every = 2");
-    let scene = write_scene(dir.path(), "big.toml", &text);
+    let scene = tempering()
+        .mesh(20, 0)
+        .replicas(4)
+        .sweeps(6)
+        .sample_every(2)
+        .frame_every(2)
+        .checkpoint_every(2)
+        .write(dir.path(), "big.toml");
     let out = dir.path().join("big.h5");
     let o = run_at(&["run", s(&scene), "-o", s(&out)], "checkpoint:written#2");
     use std::os::unix::process::ExitStatusExt;
-    assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", err(&o));
+    assert_eq!(o.status.signal(), Some(libc::SIGKILL), "{}", stderr(&o));
     let bytes = std::fs::read(checkpoint_of(&out)).unwrap();
     let cp = checkpoint::decode(&bytes).unwrap();
     let n = 4002usize;

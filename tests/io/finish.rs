@@ -7,7 +7,9 @@ use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use crate::common::{assert_same_datasets, s, status_of, vesica, write_scene, Serial};
+use crate::common::{
+    assert_same_datasets, s, status_of, vesica, write_scene, Scene, Serial, KILL_AT,
+};
 
 /// Runs here spawn children; one test at a time keeps the machine's two cores for them.
 static SERIAL: Serial = Serial::new();
@@ -25,65 +27,36 @@ pub const FINISH_POINTS: [&str; 8] = [
 ];
 
 /// Tempering without a schedule: `vesica run` keeps its checkpoint for `--extend`.
-pub const TEMPERING: &str = r#"
-seed = 11
-[mesh]
-p = 2
-q = 1
-[material]
-line_tension = 0.01
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.2
-fraction = 0.8
-[[material.types]]
-name = "soft"
-eps = 2.0
-kappa = 0.02
-fraction = 0.2
-[sampler]
-kind = "tempering"
-sweeps = 40
-replicas = 3
-t_min = 1e-4
-t_max = 1e-2
-exchange_every = 5
-[output]
-sample_every = 10
-frame_every = 20
-checkpoint_every = 10
-"#;
+pub fn tempering() -> Scene {
+    Scene::tempering()
+        .mesh(2, 1)
+        .fractions(&[0.8, 0.2])
+        .sweeps(40)
+        .replicas(3)
+        .sample_every(10)
+        .frame_every(20)
+        .checkpoint_every(10)
+}
 
 /// Annealing with a quench: not extendable, so a complete run keeps no checkpoint.
-pub const ANNEAL_QUENCH: &str = r#"
-seed = 5
-[mesh]
-p = 2
-q = 1
-[material]
-eps = 2.0
-fvk = 500.0
-[sampler]
-sweeps = 40
-step = 0.05
-quench = true
-[sampler.schedule]
-kind = "exponential"
-t_start = 1e-3
-t_end = 1e-5
-[output]
-sample_every = 10
-frame_every = 20
-checkpoint_every = 10
-"#;
+pub fn anneal_quench() -> Scene {
+    Scene::tiny()
+        .seed(5)
+        .sweeps(40)
+        .step(0.05)
+        .quench()
+        .schedule("exponential", 1e-3, 1e-5)
+        .sample_every(10)
+        .frame_every(20)
+        .checkpoint_every(10)
+}
 
 /// `vesica ARGS`, with `VESICA_KILL_AT = kill` when given.
 pub fn vesica_at(args: &[&str], kill: Option<&str>) -> Output {
     let mut c = vesica();
     c.args(args);
     if let Some(k) = kill {
-        c.env(vesica::io::fault::KILL_AT, k);
+        c.env(KILL_AT, k);
     }
     c.output().expect("run vesica")
 }
@@ -179,11 +152,11 @@ pub fn assert_like_reference(dir: &Path, ref_dir: &Path, what: &str) {
 fn a_kill_at_each_step_of_the_finish_is_finished_by_resume() {
     let _s = SERIAL.hold();
     let root = tempfile::tempdir().unwrap();
-    for (name, scene_text, keeps) in [
-        ("tempering", TEMPERING, true),
-        ("anneal-quench", ANNEAL_QUENCH, false),
+    for (name, scene, keeps) in [
+        ("tempering", tempering(), true),
+        ("anneal-quench", anneal_quench(), false),
     ] {
-        let scene = write_scene(root.path(), &format!("{name}.toml"), scene_text);
+        let scene = scene.write(root.path(), &format!("{name}.toml"));
         let ref_dir = root.path().join(format!("{name}-ref"));
         std::fs::create_dir(&ref_dir).unwrap();
         reference(&ref_dir, &scene);
@@ -242,7 +215,7 @@ base = "anneal.toml"
 fn sweep_points_are_finished_by_the_same_stage() {
     let _s = SERIAL.hold();
     let root = tempfile::tempdir().unwrap();
-    write_scene(root.path(), "anneal.toml", ANNEAL_QUENCH);
+    anneal_quench().write(root.path(), "anneal.toml");
     let sweep = write_scene(root.path(), "sweep.toml", SWEEP);
     let dir = root.path().join("sw");
     // Killed in the finish of its first point: the same sweep again completes it.

@@ -14,7 +14,7 @@ use vesica::io::h5md::{add_h5md_view, remove_h5md_view, H5MD_GROUPS};
 static SERIAL: Serial = Serial::new();
 
 fn make_run(dir: &Path) -> std::path::PathBuf {
-    run_scene(dir, "t.toml", TEMPERING, "t.h5")
+    run_scene(dir, "t.toml", &Scene::tempering(), "t.h5")
 }
 
 #[test]

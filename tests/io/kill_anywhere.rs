@@ -10,54 +10,36 @@
 use std::time::Duration;
 
 use super::finish::{
-    assert_like_reference, killed, recover, reference, text, vesica_at, ANNEAL_QUENCH,
-    FINISH_POINTS, TEMPERING,
+    anneal_quench, assert_like_reference, killed, recover, reference, tempering, text, vesica_at,
+    FINISH_POINTS,
 };
-use crate::common::{s, vesica, write_scene, Serial};
+use crate::common::{s, Run, Scene, Serial, HARD, SOFT};
 
 static SERIAL: Serial = Serial::new();
 
-/// Two types, line tension and HMC, resampling at every step (ess_fraction 1), a
-/// checkpoint every 3 sweeps: the scene of issue 21's item 2, small.
-const POPULATION: &str = r#"
-seed = 4
-[mesh]
-p = 2
-q = 1
-[material]
-line_tension = 0.05
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.2
-fraction = 0.7
-[[material.types]]
-name = "soft"
-eps = 2.0
-kappa = 0.02
-fraction = 0.3
-[sampler]
-kind = "population"
-sweeps = 60
-replicas = 6
-[sampler.population]
-ess_fraction = 1.0
-resampling = "RULE"
-every = 2
-[sampler.hmc]
-every = 3
-steps = 5
-dt = 0.02
-adapt = false
-[sampler.schedule]
-kind = "exponential"
-t_start = 1e-2
-t_end = 1e-5
-[output]
-sample_every = 6
-frame_every = 30
-checkpoint_every = 3
-"#;
+/// Two types, line tension and HMC, resampling at every step (ess_fraction 1) by `rule`,
+/// a checkpoint every 3 sweeps: the scene of issue 21's item 2, small.
+fn population(rule: &str) -> Scene {
+    Scene::new()
+        .seed(4)
+        .mesh(2, 1)
+        .line_tension(0.05)
+        .types(&[HARD, SOFT], &[0.7, 0.3])
+        .set("sampler.kind", "population")
+        .sweeps(60)
+        .replicas(6)
+        .set("sampler.population.ess_fraction", 1.0)
+        .set("sampler.population.resampling", rule)
+        .set("sampler.population.every", 2)
+        .set("sampler.hmc.every", 3)
+        .set("sampler.hmc.steps", 5)
+        .set("sampler.hmc.dt", 0.02)
+        .set("sampler.hmc.adapt", false)
+        .schedule("exponential", 1e-2, 1e-5)
+        .sample_every(6)
+        .frame_every(30)
+        .checkpoint_every(3)
+}
 
 /// The instants of the hook, in the order a run meets them.
 fn instants() -> Vec<String> {
@@ -91,16 +73,15 @@ fn instants() -> Vec<String> {
 fn a_kill_at_any_instant_ends_complete_and_bitwise_equal() {
     let _s = SERIAL.hold();
     let root = tempfile::tempdir().unwrap();
-    let population = |rule: &str| POPULATION.replace("RULE", rule);
     let scenes = [
-        ("tempering", TEMPERING.to_string()),
+        ("tempering", tempering()),
         ("population-nearest", population("nearest")),
         ("population-systematic", population("systematic")),
-        ("anneal-quench", ANNEAL_QUENCH.to_string()),
+        ("anneal-quench", anneal_quench()),
     ];
     let mut count = 0;
-    for (name, scene_text) in &scenes {
-        let scene = write_scene(root.path(), &format!("{name}.toml"), scene_text);
+    for (name, scene) in &scenes {
+        let scene = scene.write(root.path(), &format!("{name}.toml"));
         let ref_dir = root.path().join(format!("{name}-ref"));
         std::fs::create_dir(&ref_dir).unwrap();
         reference(&ref_dir, &scene);
@@ -143,8 +124,9 @@ fn a_kill_at_any_instant_ends_complete_and_bitwise_equal() {
             let what = format!("{name}, killed {ms} ms after start");
             let dir = next_dir();
             let out = dir.join("out.h5");
-            let mut child = vesica()
-                .args(["run", s(&scene), "-o", s(&out), "-q"])
+            let mut child = Run::new(&scene)
+                .output(&out)
+                .command()
                 .stdout(std::process::Stdio::null())
                 .stderr(std::process::Stdio::null())
                 .spawn()
@@ -168,11 +150,7 @@ fn every_population_checkpoint_resumes_with_either_resampling_rule() {
     let _s = SERIAL.hold();
     let root = tempfile::tempdir().unwrap();
     for rule in ["nearest", "systematic"] {
-        let scene = write_scene(
-            root.path(),
-            &format!("{rule}.toml"),
-            &POPULATION.replace("RULE", rule),
-        );
+        let scene = population(rule).write(root.path(), &format!("{rule}.toml"));
         // Sweep 0 and every 3 sweeps to 57: 20 checkpoints, each taken just after a
         // resampling moved replicas between slots (ess_fraction = 1).
         for k in 1..=20 {
@@ -191,8 +169,7 @@ fn every_population_checkpoint_resumes_with_either_resampling_rule() {
 fn a_swmr_run_killed_hard_is_resumed_without_hdf5_tools() {
     let _s = SERIAL.hold();
     let root = tempfile::tempdir().unwrap();
-    let scene_text = format!("{TEMPERING}swmr = true\n");
-    let scene = write_scene(root.path(), "swmr.toml", &scene_text);
+    let scene = tempering().swmr().write(root.path(), "swmr.toml");
     let ref_dir = root.path().join("ref");
     std::fs::create_dir(&ref_dir).unwrap();
     reference(&ref_dir, &scene);

@@ -9,27 +9,6 @@ use crate::common::*;
 /// (and their locks) that the other has open in this process.
 static SERIAL: Serial = Serial::new();
 
-const WATCHED: &str = r#"
-seed = 2
-[mesh]
-p = 6
-q = 3
-[material]
-eps = 2.0
-fvk = 3000.0
-[sampler]
-sweeps = 48000
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 0.0
-[output]
-sample_every = 100
-frame_every = 2000
-checkpoint_every = 2000
-swmr = true
-"#;
-
 const READER: &str = r#"
 import sys, time, h5py
 f = h5py.File(sys.argv[1], "r", swmr=True)
@@ -52,7 +31,7 @@ print("grew", seen[0], "->", seen[-1])
 fn h5py_reads_a_swmr_run_while_it_grows_and_the_result_is_unchanged() {
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "w.toml", WATCHED);
+    let scene = Scene::watched().swmr().write(dir.path(), "w.toml");
     let out = dir.path().join("w.h5");
     let mut child = spawn_run(&scene, &out, Duration::from_millis(200));
     let o = crate::common::command("python3")
@@ -67,15 +46,10 @@ fn h5py_reads_a_swmr_run_while_it_grows_and_the_result_is_unchanged() {
     assert!(child.wait().unwrap().success());
     // The same scene without SWMR gives the same datasets.
     let plain = dir.path().join("plain.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        plain.to_str().unwrap(),
-        "-q",
-        "--set",
-        "output.swmr=false",
-    ]);
+    Run::new(&scene)
+        .output(&plain)
+        .set("output.swmr", false)
+        .ok();
     let (a, b) = (datasets(&out), datasets(&plain));
     assert_eq!(a.len(), b.len());
     for (x, y) in a.iter().zip(&b) {
@@ -91,7 +65,7 @@ fn h5py_reads_a_swmr_run_while_it_grows_and_the_result_is_unchanged() {
 fn an_interrupted_swmr_run_is_marked_and_resumes() {
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "w.toml", WATCHED);
+    let scene = Scene::watched().swmr().write(dir.path(), "w.toml");
     let out = dir.path().join("i.h5");
     let child = spawn_run(&scene, &out, Duration::from_millis(150));
     signal(&child, "TERM");
@@ -100,28 +74,12 @@ fn an_interrupted_swmr_run_is_marked_and_resumes() {
         eprintln!("the run finished before the signal; nothing to resume");
         return;
     }
-    eprintln!("interrupted: {}", String::from_utf8_lossy(&o.stderr).trim());
-    assert_eq!(
-        o.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let f = hdf5::File::open(&out).unwrap();
-    assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
-        "interrupted"
-    );
-    drop(f);
+    eprintln!("interrupted: {}", stderr(&o).trim());
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert_eq!(status_of(&out), "interrupted");
     run_ok(&["resume", out.to_str().unwrap(), "-q"]);
     let whole = dir.path().join("whole.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        whole.to_str().unwrap(),
-        "-q",
-    ]);
+    Run::new(&scene).output(&whole).ok();
     let (a, b) = (datasets(&out), datasets(&whole));
     for (x, y) in a.iter().zip(&b) {
         assert!(

@@ -17,36 +17,13 @@ static SERIAL: Serial = Serial::new();
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-const LIVE: &str = r#"
-seed = 4
-[mesh]
-p = 6
-q = 3
-[material]
-eps = 2.0
-fvk = 3000.0
-[sampler]
-sweeps = 80000
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 0.0
-[output]
-sample_every = 100
-frame_every = 4000
-checkpoint_every = 4000
-"#;
-
-fn err(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn out(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn vesica_of(args: &[&str]) -> Output {
-    vesica().args(args).output().unwrap()
+/// The watched anneal, long (80 000 sweeps), frames and checkpoints every 4000.
+fn live() -> Scene {
+    Scene::watched()
+        .seed(4)
+        .sweeps(80_000)
+        .frame_every(4000)
+        .checkpoint_every(4000)
 }
 
 /// python3 with the tree's package; None (and a note) where python3 or h5py is missing.
@@ -56,7 +33,9 @@ fn python(code: &str, file: &Path) -> Option<Output> {
         .env("PYTHONPATH", Path::new(ROOT).join("python"))
         .output()
         .ok()?;
-    if err(&o).contains("No module named 'h5py'") || err(&o).contains("No module named 'numpy'") {
+    if stderr(&o).contains("No module named 'h5py'")
+        || stderr(&o).contains("No module named 'numpy'")
+    {
         eprintln!("SKIPPED the Python reader: h5py is not installed (scripts/setup.sh)");
         return None;
     }
@@ -80,7 +59,7 @@ print("rows", len(s), "| plain h5py:", plain)
 fn every_reader_opens_a_run_being_written_and_the_run_is_unchanged() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "live.toml", LIVE);
+    let scene = live().write(dir.path(), "live.toml");
     let h5 = dir.path().join("live.h5");
     let mut child = spawn_run(&scene, &h5, Duration::from_millis(300));
     let xdmf = dir.path().join("live.xdmf");
@@ -90,18 +69,18 @@ fn every_reader_opens_a_run_being_written_and_the_run_is_unchanged() {
     assert!(text.contains("live.h5:/frames/positions"), "{text}");
     assert!(text.contains("slot0_frame0"));
 
-    let info = vesica_of(&["info", s(&h5)]);
-    assert!(info.status.success(), "{}", err(&info));
+    let info = outcome(&["info", s(&h5)]);
+    assert!(info.status.success(), "{}", stderr(&info));
     assert!(
-        out(&info).contains("running") && out(&info).contains("writer"),
+        stdout(&info).contains("running") && stdout(&info).contains("writer"),
         "{}",
-        out(&info)
+        stdout(&info)
     );
     let e = dir.path().join("e.xdmf");
-    let o = vesica_of(&["export", s(&h5), "--format", "xdmf", "-o", s(&e)]);
-    assert!(o.status.success(), "export xdmf: {}", err(&o));
+    let o = outcome(&["export", s(&h5), "--format", "xdmf", "-o", s(&e)]);
+    assert!(o.status.success(), "export xdmf: {}", stderr(&o));
     let last = dir.path().join("last.vtp");
-    let o = vesica_of(&[
+    let o = outcome(&[
         "export",
         s(&h5),
         "--format",
@@ -111,29 +90,29 @@ fn every_reader_opens_a_run_being_written_and_the_run_is_unchanged() {
         "-o",
         s(&last),
     ]);
-    assert!(o.status.success(), "export vtk: {}", err(&o));
+    assert!(o.status.success(), "export vtk: {}", stderr(&o));
     assert!(std::fs::metadata(&last).unwrap().len() > 1000);
     // energy compares the final state's stored energies: there is none yet.
-    let o = vesica_of(&["energy", s(&h5)]);
-    assert_eq!(o.status.code(), Some(2), "energy: {}", err(&o));
-    let e = err(&o);
+    let o = outcome(&["energy", s(&h5)]);
+    assert_eq!(o.status.code(), Some(2), "energy: {}", stderr(&o));
+    let e = stderr(&o);
     assert!(
         e.contains("is being written by process") && e.contains("no final state yet"),
         "energy: {e}"
     );
     assert_eq!(e.trim().lines().count(), 1, "{e}");
     // analyze measures the last frame flushed, and writes nothing.
-    let o = vesica_of(&["analyze", s(&h5)]);
-    assert!(o.status.success(), "analyze: {}", err(&o));
+    let o = outcome(&["analyze", s(&h5)]);
+    assert!(o.status.success(), "analyze: {}", stderr(&o));
     assert!(
-        out(&o).contains("the run is being written, not complete; nothing written")
-            && out(&o).contains("class:"),
+        stdout(&o).contains("the run is being written, not complete; nothing written")
+            && stdout(&o).contains("class:"),
         "{}",
-        out(&o)
+        stdout(&o)
     );
     if let Some(o) = python(PY_LIVE, &h5) {
-        assert!(o.status.success(), "python: {}", err(&o));
-        eprintln!("python: {}", out(&o).trim());
+        assert!(o.status.success(), "python: {}", stderr(&o));
+        eprintln!("python: {}", stdout(&o).trim());
     }
     let alive = child.try_wait().unwrap().is_none();
     let st = child.wait().unwrap();
@@ -145,7 +124,7 @@ fn every_reader_opens_a_run_being_written_and_the_run_is_unchanged() {
     assert!(grown.contains("slot0_frame20") && grown.contains("final_slot0"));
     // Nothing the readers did reached the file.
     let quiet = dir.path().join("quiet.h5");
-    run_ok(&["run", s(&scene), "-o", s(&quiet), "-q"]);
+    Run::new(&scene).output(&quiet).ok();
     assert_same_datasets(&h5, &quiet, "beside live readers");
     let f = hdf5::File::open(&h5).unwrap();
     assert!(!f.link_exists("analysis"), "analyze wrote into a live file");
@@ -165,8 +144,7 @@ print("rows", len(s))
 fn a_swmr_run_killed_hard_opens_read_only_and_resumes_by_itself() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let text = format!("{LIVE}swmr = true\n").replace("sweeps = 80000", "sweeps = 40000");
-    let scene = write_scene(dir.path(), "k.toml", &text);
+    let scene = live().swmr().sweeps(40_000).write(dir.path(), "k.toml");
     let h5 = dir.path().join("k.h5");
     let mut child = spawn_run(&scene, &h5, Duration::from_millis(200));
     child.kill().unwrap(); // SIGKILL
@@ -176,15 +154,15 @@ fn a_swmr_run_killed_hard_opens_read_only_and_resumes_by_itself() {
         return;
     }
     let before = std::fs::read(&h5).unwrap();
-    let info = vesica_of(&["info", s(&h5)]);
-    assert!(info.status.success(), "{}", err(&info));
+    let info = outcome(&["info", s(&h5)]);
+    assert!(info.status.success(), "{}", stderr(&info));
     assert!(
-        out(&info).contains("no process writes it"),
+        stdout(&info).contains("no process writes it"),
         "{}",
-        out(&info)
+        stdout(&info)
     );
     let last = dir.path().join("k.vtp");
-    let o = vesica_of(&[
+    let o = outcome(&[
         "export",
         s(&h5),
         "--format",
@@ -194,10 +172,10 @@ fn a_swmr_run_killed_hard_opens_read_only_and_resumes_by_itself() {
         "-o",
         s(&last),
     ]);
-    assert!(o.status.success(), "export: {}", err(&o));
+    assert!(o.status.success(), "export: {}", stderr(&o));
     if let Some(o) = python(PY_KILLED, &h5) {
-        assert!(o.status.success(), "python: {}", err(&o));
-        assert!(!err(&o).contains("not an HDF5 file"));
+        assert!(o.status.success(), "python: {}", stderr(&o));
+        assert!(!stderr(&o).contains("not an HDF5 file"));
     }
     assert!(
         std::fs::read(&h5).unwrap() == before,
@@ -213,9 +191,9 @@ fn a_swmr_run_killed_hard_opens_read_only_and_resumes_by_itself() {
         .env("PATH", "/nonexistent")
         .output()
         .unwrap();
-    assert!(o.status.success(), "resume: {}", err(&o));
+    assert!(o.status.success(), "resume: {}", stderr(&o));
     assert_eq!(status_of(&h5), "complete");
     let whole = dir.path().join("whole.h5");
-    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+    Run::new(&scene).output(&whole).ok();
     assert_same_datasets(&h5, &whole, "after a SIGKILL of a SWMR run and a resume");
 }

@@ -14,47 +14,12 @@ use std::time::Duration;
 use crate::common::*;
 
 /// Two-component tempering at constant temperatures, with a quench.
-const CONSTANT: &str = r#"
-seed = 5
-[mesh]
-p = 4
-q = 2
-[material]
-line_tension = 0.002
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.3
-fraction = 0.95
-[[material.types]]
-name = "soft"
-eps = 1.0
-kappa = 0.01
-fraction = 0.05
-[sampler]
-kind = "tempering"
-sweeps = 600
-replicas = 3
-t_min = 1e-4
-t_max = 1.3e-4
-exchange_every = 7
-quench = true
-[output]
-sample_every = 25
-frame_every = 100
-checkpoint_every = 150
-"#;
+fn constant() -> Scene {
+    Scene::constant().quench()
+}
 
 /// One test at a time: a child inherits the HDF5 files another test has open here.
 static SERIAL: Serial = Serial::new();
-
-fn code_of(args: &[&str]) -> (Option<i32>, String) {
-    let o = vesica().args(args).output().unwrap();
-    (
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
 
 /// A child whose stderr lines arrive on a channel (and are kept).
 struct Watched {
@@ -120,8 +85,8 @@ fn assert_timestamped(lines: &[String]) {
     }
 }
 
-fn kept_checkpoint(out: &Path) -> vesica::io::checkpoint::Checkpoint {
-    vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap()
+fn kept_checkpoint(out: &Path) -> checkpoint::Checkpoint {
+    checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap()
 }
 
 #[test]
@@ -132,20 +97,18 @@ fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() 
     loop {
         // A tolerance below rounding: every FIRE quench runs to its step limit (L-BFGS
         // would stop at the precision floor, far sooner).
-        let text = format!("{CONSTANT}\n",).replace(
-            "quench = true",
-            &format!(
-                "quench = true\nquench_method = \"fire\"\nquench_tolerance = 1e-18\nquench_max_iterations = {iterations}"
-            ),
-        );
-        let scene = write_scene(dir.path(), "q.toml", &text);
+        let scene = constant()
+            .set("sampler.quench_method", "fire")
+            .set("sampler.quench_tolerance", 1e-18)
+            .set("sampler.quench_max_iterations", iterations)
+            .write(dir.path(), "q.toml");
         let whole = dir.path().join("whole.h5");
         let out = dir.path().join("int.h5");
         for p in [&whole, &out] {
             let _ = std::fs::remove_file(p);
             let _ = std::fs::remove_file(checkpoint_of(p));
         }
-        run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+        Run::new(&scene).output(&whole).ok();
         let mut w = Watched::spawn(&["run", s(&scene), "-o", s(&out), "--threads", "2"]);
         assert!(w.wait_line("quench: 3 configurations and the best"));
         signal(&w.child, "TERM");
@@ -193,15 +156,18 @@ fn sigterm_in_the_quench_checkpoints_exits_130_and_resume_finishes_it_bitwise() 
 fn max_hours_stops_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let text = CONSTANT
-        .replace("sweeps = 600", "sweeps = 300")
-        .replace("exchange_every = 7", "exchange_every = 25");
-    let scene = write_scene(dir.path(), "c.toml", &text);
+    let scene = constant()
+        .sweeps(300)
+        .exchange_every(25)
+        .write(dir.path(), "c.toml");
     let whole = dir.path().join("whole.h5");
-    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+    Run::new(&scene).output(&whole).ok();
     let out = dir.path().join("chain.h5");
     let h = "1e-9";
-    let (code, err) = code_of(&["run", s(&scene), "-o", s(&out), "-q", "--max-hours", h]);
+    let (code, err) = Run::new(&scene)
+        .output(&out)
+        .args(["--max-hours", h])
+        .code();
     assert_eq!(code, Some(3), "{err}");
     assert!(
         err.contains("time limit of --max-hours 1e-9 reached after 25 sweeps"),
@@ -231,7 +197,7 @@ fn max_hours_stops_with_exit_3_and_a_chain_of_jobs_ends_bitwise() {
     for bad in ["0", "-1", "nan", "inf", "-0"] {
         let o = dir.path().join("bad.h5");
         let arg = format!("--max-hours={bad}");
-        let (code, err) = code_of(&["run", s(&scene), "-o", s(&o), &arg]);
+        let (code, err) = Run::new(&scene).loud().output(&o).arg(&arg).code();
         assert_eq!(code, Some(2), "--max-hours {bad}: {err}");
         assert!(
             err.contains("--max-hours") && err.contains("finite number of hours > 0"),
@@ -250,14 +216,13 @@ fn sigusr1_writes_a_checkpoint_and_the_run_goes_on_bitwise() {
     let dir = tempfile::tempdir().unwrap();
     let mut sweeps = 3000;
     loop {
-        let text = CONSTANT.replace("sweeps = 600", &format!("sweeps = {sweeps}"));
-        let scene = write_scene(dir.path(), "u.toml", &text);
+        let scene = constant().sweeps(sweeps).write(dir.path(), "u.toml");
         let whole = dir.path().join("whole.h5");
         let out = dir.path().join("usr1.h5");
         for p in [&whole, &out] {
             let _ = std::fs::remove_file(p);
         }
-        run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+        Run::new(&scene).output(&whole).ok();
         let mut w = Watched::spawn(&["run", s(&scene), "-o", s(&out)]);
         wait_for(&checkpoint_of(&out));
         signal(&w.child, "USR1");
@@ -282,7 +247,7 @@ fn sigusr1_writes_a_checkpoint_and_the_run_goes_on_bitwise() {
         assert!(at > 0 && at < sweeps, "{line}");
         if let Some(bytes) = taken {
             // Unless a periodic checkpoint replaced it between the line and the read.
-            let cp = vesica::io::checkpoint::decode(&bytes).unwrap();
+            let cp = checkpoint::decode(&bytes).unwrap();
             assert!(cp.done >= at, "{} < {at}", cp.done);
         }
         assert_same_datasets(&whole, &out, "after SIGUSR1");
@@ -294,22 +259,17 @@ fn sigusr1_writes_a_checkpoint_and_the_run_goes_on_bitwise() {
 fn extend_continues_a_constant_temperature_run_bitwise() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "c.toml", CONSTANT);
+    let scene = constant().write(dir.path(), "c.toml");
     let whole = dir.path().join("whole.h5");
-    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+    Run::new(&scene).output(&whole).ok();
     // The complete run keeps the end of its sampling, before the quench.
     let cp = kept_checkpoint(&whole);
     assert_eq!(cp.done, 600);
     let out = dir.path().join("ext.h5");
-    run_ok(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--set",
-        "sampler.sweeps=200",
-    ]);
+    Run::new(&scene)
+        .output(&out)
+        .set("sampler.sweeps", 200)
+        .ok();
     assert_eq!(status_of(&out), "complete");
     // The analysis of the old final shape goes with it.
     run_ok(&["analyze", s(&out)]);
@@ -322,31 +282,27 @@ fn extend_continues_a_constant_temperature_run_bitwise() {
         "run(200) + extend(150) + extend(250) vs run(600)",
     );
     let f = hdf5::File::open(&out).unwrap();
-    let stored = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+    let stored = attr_text(&f, "scene");
     let g = hdf5::File::open(&whole).unwrap();
-    assert_eq!(stored, vesica::io::h5::read_attr_str(&g, "scene").unwrap());
+    assert_eq!(stored, attr_text(&g, "scene"));
     assert!(f.link_exists("h5md") && !f.link_exists("analysis"));
     drop((f, g));
     run_ok(&["energy", s(&out)]);
 
     // Restarts at a constant temperature too.
-    let anneal = CONSTANT
-        .replace("kind = \"tempering\"", "kind = \"anneal\"")
-        .replace("replicas = 3", "replicas = 2")
-        + "[sampler.schedule]\nkind = \"constant\"\nt_start = 1e-4\n";
-    let scene = write_scene(dir.path(), "a.toml", &anneal);
+    let scene = constant()
+        .set("sampler.kind", "anneal")
+        .replicas(2)
+        .set("sampler.schedule.kind", "constant")
+        .set("sampler.schedule.t_start", 1e-4)
+        .write(dir.path(), "a.toml");
     let whole = dir.path().join("awhole.h5");
     let out = dir.path().join("aext.h5");
-    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
-    run_ok(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--set",
-        "sampler.sweeps=300",
-    ]);
+    Run::new(&scene).output(&whole).ok();
+    Run::new(&scene)
+        .output(&out)
+        .set("sampler.sweeps", 300)
+        .ok();
     run_ok(&["resume", s(&out), "--extend", "300", "-q"]);
     assert_same_datasets(&whole, &out, "restarts: run(300) + extend(300) vs run(600)");
 }
@@ -370,37 +326,26 @@ fn extend_is_refused_where_it_makes_no_sense() {
         );
     };
     // An anneal whose schedule has ended: its checkpoint is not kept, and --extend says why.
-    let scene = write_scene(dir.path(), "s.toml", SMALL);
-    let out = dir.path().join("anneal.h5");
-    run_ok(&["run", s(&scene), "-o", s(&out), "-q"]);
+    let out = run_scene(dir.path(), "s.toml", &Scene::small(), "anneal.h5");
     assert!(!checkpoint_of(&out).exists());
     refused(&out, &["--extend", "100"], "linear schedule");
     refused(&out, &["--extend", "0"], "--extend: 0 is out of range");
     // Population annealing.
-    let pop = SMALL.replace(
-        "sweeps = 300",
-        "sweeps = 300\nkind = \"population\"\nreplicas = 4",
-    );
-    let scene = write_scene(dir.path(), "p.toml", &pop);
-    let out = dir.path().join("pop.h5");
-    run_ok(&["run", s(&scene), "-o", s(&out), "-q"]);
+    let pop = Scene::small().set("sampler.kind", "population").replicas(4);
+    let out = run_scene(dir.path(), "p.toml", &pop, "pop.h5");
     refused(
         &out,
         &["--extend", "100"],
         "population annealing cannot be extended",
     );
     // A constant-temperature run whose checkpoint was removed.
-    let scene = write_scene(
-        dir.path(),
-        "c.toml",
-        &CONSTANT.replace("sweeps = 600", "sweeps = 100"),
-    );
+    let scene = constant().sweeps(100).write(dir.path(), "c.toml");
     let out = dir.path().join("c.h5");
-    run_ok(&["run", s(&scene), "-o", s(&out), "-q"]);
+    Run::new(&scene).output(&out).ok();
     std::fs::remove_file(checkpoint_of(&out)).unwrap();
     refused(&out, &["--extend", "100"], "no checkpoint to continue from");
     // Beyond the sweep limit of a scene.
-    run_ok(&["run", s(&scene), "-o", s(&out), "-q", "--force"]);
+    Run::new(&scene).output(&out).force().ok();
     refused(&out, &["--extend", "18446744073709551615"], "out of range");
 }
 
@@ -410,17 +355,12 @@ fn extend_is_refused_where_it_makes_no_sense() {
 fn extend_off_the_sample_grid_keeps_the_extra_row() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "c.toml", CONSTANT);
+    let scene = constant().write(dir.path(), "c.toml");
     let out = dir.path().join("off.h5");
-    run_ok(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--set",
-        "sampler.sweeps=210",
-    ]);
+    Run::new(&scene)
+        .output(&out)
+        .set("sampler.sweeps", 210)
+        .ok();
     run_ok(&["resume", s(&out), "--extend", "390", "-q"]);
     let f = hdf5::File::open(&out).unwrap();
     let steps = f
@@ -441,16 +381,15 @@ fn the_checkpoint_path_is_the_runs_own_file() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let scene = write_scene(d, "s.toml", SMALL);
+    let scene = Scene::small().write(d, "s.toml");
     let out = d.join("o.h5");
     std::fs::create_dir(d.join("adir")).unwrap();
     std::fs::write(d.join("notes.txt"), "mine").unwrap();
-    std::fs::write(d.join("base.toml"), "seed = 1\n").unwrap();
-    let based = write_scene(
-        d,
-        "b.toml",
-        &format!("base = \"base.toml\"\n{SMALL}").replace("seed = 7", ""),
-    );
+    Scene::new().seed(1).write(d, "base.toml");
+    let based = Scene::small()
+        .unset("seed")
+        .set("base", "base.toml")
+        .write(d, "b.toml");
     let cases: [(&Path, &str, &str); 8] = [
         (&scene, "o.h5", "is the output file itself"),
         (&scene, "./o.h5", "is the output file itself"),
@@ -466,8 +405,11 @@ fn the_checkpoint_path_is_the_runs_own_file() {
             .iter()
             .map(|n| (d.join(n), std::fs::read(d.join(n)).unwrap()))
             .collect();
-        let set = format!("output.checkpoint=\"{cp}\"");
-        let (code, err) = code_of(&["run", s(sc), "-o", s(&out), "-q", "--set", &set]);
+        let set = format!("\"{cp}\"");
+        let (code, err) = Run::new(sc)
+            .output(&out)
+            .set("output.checkpoint", set)
+            .code();
         assert_eq!(code, Some(2), "{cp}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(
@@ -489,8 +431,11 @@ fn the_checkpoint_path_is_the_runs_own_file() {
     }
     // "." and "" say they name no file.
     for cp in [".", "", "sub/..", "x/"] {
-        let set = format!("output.checkpoint=\"{cp}\"");
-        let (code, err) = code_of(&["run", s(&scene), "-o", s(&out), "-q", "--set", &set]);
+        let set = format!("\"{cp}\"");
+        let (code, err) = Run::new(&scene)
+            .output(&out)
+            .set("output.checkpoint", set)
+            .code();
         assert_eq!(code, Some(2), "{cp:?}: {err}");
         assert!(err.contains("does not name a file"), "{cp:?}: {err}");
     }
@@ -498,11 +443,7 @@ fn the_checkpoint_path_is_the_runs_own_file() {
     // run from one directory, extended from another.
     let sub = d.join("sub");
     std::fs::create_dir(&sub).unwrap();
-    let constant = write_scene(
-        d,
-        "c.toml",
-        &CONSTANT.replace("sweeps = 600", "sweeps = 100"),
-    );
+    let constant = constant().sweeps(100).write(d, "c.toml");
     let out = sub.join("o.h5");
     let o = vesica()
         .args([
@@ -532,11 +473,11 @@ fn the_checkpoint_path_is_the_runs_own_file() {
 fn threads_and_memory_are_bounded_before_anything_is_written() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "s.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "s.toml");
     let out = dir.path().join("o.h5");
     let most = vesica::commands::max_threads();
     for t in ["100000".to_string(), (most + 1).to_string(), "0".into()] {
-        let (code, err) = code_of(&["run", s(&scene), "-o", s(&out), "--threads", &t]);
+        let (code, err) = Run::new(&scene).loud().output(&out).threads(&t).code();
         assert_eq!(code, Some(2), "--threads {t}: {err}");
         assert!(
             err.contains(&format!(
@@ -546,28 +487,15 @@ fn threads_and_memory_are_bounded_before_anything_is_written() {
         );
         assert!(!out.exists());
     }
-    run_ok(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--threads",
-        &most.to_string(),
-    ]);
+    Run::new(&scene).output(&out).threads(most).ok();
     // 4096 replicas of the largest mesh: about 1 TB, more than any machine here.
-    let (code, err) = code_of(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&dir.path().join("big.h5")),
-        "--set",
-        "mesh.p=100",
-        "--set",
-        "mesh.q=100",
-        "--set",
-        "sampler.replicas=4096",
-    ]);
+    let (code, err) = Run::new(&scene)
+        .loud()
+        .output(&dir.path().join("big.h5"))
+        .set("mesh.p", 100)
+        .set("mesh.q", 100)
+        .set("sampler.replicas", 4096)
+        .code();
     assert_eq!(code, Some(2), "{err}");
     assert!(
         err.contains("sampler.replicas") && err.contains("4096 replicas of N = 300002"),

@@ -6,35 +6,10 @@ use std::time::{Duration, Instant};
 
 use crate::common::*;
 
-const LONG: &str = r#"
-seed = 5
-[mesh]
-p = 4
-q = 2
-[material]
-line_tension = 0.002
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.3
-fraction = 0.95
-[[material.types]]
-name = "soft"
-eps = 1.0
-kappa = 0.01
-fraction = 0.05
-[sampler]
-kind = "tempering"
-sweeps = 3000
-replicas = 3
-t_min = 1e-4
-t_max = 1.3e-4
-exchange_every = 7
-[output]
-sample_every = 25
-frame_every = 200
-checkpoint_every = 150
-"#;
+/// Two-type tempering at constant temperatures, 3000 sweeps: long enough to be stopped.
+fn long() -> Scene {
+    Scene::constant().sweeps(3000).frame_every(200)
+}
 
 /// One test at a time: a child spawned by one test inherits the HDF5 files (and their
 /// locks) that another has open in this process, and a resume of such a file would fail.
@@ -48,21 +23,14 @@ fn compare(a: &Path, b: &Path) {
 fn resume_after_sigkill_matches_an_uninterrupted_run() {
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "long.toml", LONG);
+    let scene = long().write(dir.path(), "long.toml");
     let whole = dir.path().join("whole.h5");
     let t0 = Instant::now();
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        whole.to_str().unwrap(),
-        "-q",
-    ]);
+    Run::new(&scene).output(&whole).ok();
     let full = t0.elapsed();
     // A complete run at constant temperatures keeps the end of its sampling (for
     // `vesica resume --extend`).
-    let kept =
-        vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&whole)).unwrap()).unwrap();
+    let kept = checkpoint::decode(&std::fs::read(checkpoint_of(&whole)).unwrap()).unwrap();
     assert_eq!(kept.done, 3000);
     // Kill at several moments spread over the run.
     let mut resumed = 0;
@@ -98,55 +66,30 @@ fn resume_after_sigkill_matches_an_uninterrupted_run() {
 fn sigint_checkpoints_exits_130_and_resumes_identically() {
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "long.toml", LONG);
+    let scene = long().write(dir.path(), "long.toml");
     let whole = dir.path().join("whole.h5");
-    run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        whole.to_str().unwrap(),
-        "-q",
-        "--threads",
-        "1",
-    ]);
+    Run::new(&scene).output(&whole).threads(1).ok();
     let out = dir.path().join("int.h5");
     let child = spawn_run(&scene, &out, Duration::from_millis(100));
     signal(&child, "INT");
     let o = child.wait_with_output().unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let f = hdf5::File::open(&out).unwrap();
-    assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
-        "interrupted"
-    );
-    drop(f);
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert_eq!(status_of(&out), "interrupted");
     assert!(checkpoint_of(&out).exists());
     // A second run to the same output is refused; resume continues it.
-    let again = vesica()
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "-q",
-        ])
-        .output()
-        .unwrap();
+    let again = Run::new(&scene).output(&out).outcome();
     assert_eq!(again.status.code(), Some(2));
     run_ok(&["resume", out.to_str().unwrap(), "-q"]);
     compare(&whole, &out);
     // Resuming a complete run is a clear error.
-    let o = vesica()
-        .args(["resume", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("complete"));
+    resume_refused(&out, "complete");
+}
+
+/// `vesica resume OUT` exits 2 saying `says`.
+fn resume_refused(out: &Path, says: &str) {
+    let (code, err) = code_of(&["resume", s(out)]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains(says), "{err}");
 }
 
 /// `bytes` with the first occurrence of `from` replaced by `to` (the checkpoint is binary).
@@ -162,7 +105,7 @@ fn replace_once(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
 fn a_damaged_or_foreign_checkpoint_is_refused() {
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "long.toml", LONG);
+    let scene = long().write(dir.path(), "long.toml");
     let out = dir.path().join("a.h5");
     let mut child = spawn_run(&scene, &out, Duration::from_millis(50));
     child.kill().unwrap();
@@ -171,59 +114,23 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
     let good = std::fs::read(&cp).unwrap();
     // Truncated.
     std::fs::write(&cp, &good[..good.len() / 2]).unwrap();
-    let o = vesica()
-        .args(["resume", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("truncated or corrupted"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    resume_refused(&out, "truncated or corrupted");
     // Edited, checksum left stale.
     std::fs::write(&cp, replace_once(&good, b"seed = 5", b"seed = 6")).unwrap();
-    let o = vesica()
-        .args(["resume", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("checksum mismatch"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    resume_refused(&out, "checksum mismatch");
     // From another scene: same structure, other seed, sealed with a valid checksum.
-    let mut other = vesica::io::checkpoint::decode(&good).unwrap();
+    let mut other = checkpoint::decode(&good).unwrap();
     other.scene = other.scene.replacen("seed = 5", "seed = 6", 1);
-    std::fs::write(&cp, vesica::io::checkpoint::encode(&other).unwrap()).unwrap();
-    let o = vesica()
-        .args(["resume", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("another scene"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    std::fs::write(&cp, checkpoint::encode(&other).unwrap()).unwrap();
+    resume_refused(&out, "another scene");
     // Another format version.
     let text = replace_once(
         &good,
-        format!(
-            "\"format_version\":{}",
-            vesica::io::checkpoint::FORMAT_VERSION
-        )
-        .as_bytes(),
+        format!("\"format_version\":{}", checkpoint::FORMAT_VERSION).as_bytes(),
         b"\"format_version\":99",
     );
     std::fs::write(&cp, text).unwrap();
-    let o = vesica()
-        .args(["resume", out.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("format_version 99"));
+    resume_refused(&out, "format_version 99");
 }
 
 /// SIGUSR1 while a run is still reading its scene (before its handler is installed) is
@@ -235,22 +142,13 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
 fn sigusr1_while_the_scene_is_read_is_not_fatal() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let text = LONG.replace("sweeps = 3000", "sweeps = 300");
-    let scene = write_scene(dir.path(), "u.toml", &text);
+    let scene = long().sweeps(300).write(dir.path(), "u.toml");
     let whole = dir.path().join("whole.h5");
-    run_ok(&["run", s(&scene), "-o", s(&whole), "-q"]);
+    Run::new(&scene).output(&whole).ok();
     let out = dir.path().join("usr1.h5");
-    let o = vesica()
-        .args(["run", s(&scene), "-o", s(&out), "-q"])
-        .env(vesica::io::fault::KILL_AT, "scene:reading@USR1")
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{:?}: {}",
-        o.status,
-        String::from_utf8_lossy(&o.stderr)
-    );
+    Run::new(&scene)
+        .output(&out)
+        .env(KILL_AT, "scene:reading@USR1")
+        .ok();
     assert_same_datasets(&whole, &out, "a run sent SIGUSR1 while reading its scene");
 }

@@ -8,7 +8,7 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use crate::common::{run_scene, Serial};
+use crate::common::{run_scene, Scene, Serial};
 
 mod outside_readers;
 mod ply;
@@ -20,33 +20,15 @@ mod xml;
 
 /// N = 132 (p = 3, q = 1), two types 0.9/0.1, two tempering slots, frames at
 /// 0, 75, 150, 225, 300.
-const SCENE: &str = r#"
-seed = 5
-[mesh]
-p = 3
-q = 1
-[material]
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.2
-fraction = 0.9
-[[material.types]]
-name = "soft"
-eps = 2.0
-kappa = 0.02
-fraction = 0.1
-[sampler]
-kind = "tempering"
-sweeps = 300
-replicas = 2
-t_min = 1e-4
-t_max = 1e-3
-exchange_every = 5
-[output]
-sample_every = 50
-frame_every = 75
-"#;
+fn scene() -> Scene {
+    Scene::tempering()
+        .seed(5)
+        .mesh(3, 1)
+        .unset("material.line_tension")
+        .temper(300, 2, 1e-4, 1e-3)
+        .sample_every(50)
+        .frame_every(75)
+}
 
 /// HDF5 opens files without close-on-exec, so a run spawned by one test would inherit
 /// (and keep locked) the files another test has open here: the tests of every file of
@@ -77,7 +59,7 @@ pub(super) fn export_ascii(
 
 /// Runs the scene through the CLI into `dir/run.h5`.
 fn make_run(dir: &Path) -> PathBuf {
-    run_scene(dir, "scene.toml", SCENE, "run.h5")
+    run_scene(dir, "scene.toml", &scene(), "run.h5")
 }
 
 // ---------------------------------------------------------------------------------

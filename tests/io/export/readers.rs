@@ -11,7 +11,7 @@
 use std::path::Path;
 
 use super::*;
-use crate::common::{command, s, vesica, write_scene};
+use crate::common::{command, s, vesica, Run, KILL_AT};
 
 fn export(h5: &Path, out: &Path, extra: &[&str]) {
     let o = vesica()
@@ -76,12 +76,11 @@ fn outside_readers_read_every_export_as_stored() {
 
     // A run killed part-way (SIGKILL after the 4th flush): its view holds the frames
     // written so far.
-    let scene = write_scene(d, "killed.toml", SCENE);
-    let o = vesica()
-        .args(["run", s(&scene), "-o", s(&d.join("killed.h5")), "-q"])
-        .env("VESICA_KILL_AT", "flush#4")
-        .output()
-        .unwrap();
+    let scene = scene().write(d, "killed.toml");
+    let o = Run::new(&scene)
+        .output(&d.join("killed.h5"))
+        .env(KILL_AT, "flush#4")
+        .outcome();
     assert!(!o.status.success(), "the killed run was not killed");
 
     let python = Path::new(env!("CARGO_MANIFEST_DIR")).join("python");
@@ -110,13 +109,12 @@ fn the_h5md_view_grows_with_the_run_and_survives_a_kill() {
     let _serial = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let scene = write_scene(d, "s.toml", SCENE);
+    let scene = scene().write(d, "s.toml");
     let out = d.join("g.h5");
-    let o = vesica()
-        .args(["run", s(&scene), "-o", s(&out), "-q"])
-        .env("VESICA_KILL_AT", "flush#6")
-        .output()
-        .unwrap();
+    let o = Run::new(&scene)
+        .output(&out)
+        .env(KILL_AT, "flush#6")
+        .outcome();
     assert!(!o.status.success(), "not killed");
     let rows = |f: &hdf5::File, name: &str| f.dataset(name).unwrap().shape()[0];
     let killed_frames;

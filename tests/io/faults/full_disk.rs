@@ -7,76 +7,9 @@ use std::path::{Path, PathBuf};
 
 use super::synthetic_writer::*;
 use super::{fixture, SERIAL};
-use crate::common::{assert_same_datasets, datasets, status_of};
+use crate::common::{assert_same_datasets, datasets, status_of, Tmpfs};
 use vesica::io::checkpoint;
 use vesica::io::writer::Writer;
-
-/// A tiny tmpfs, unmounted on drop; None (and a message) where mounting is impossible.
-struct Tmpfs {
-    dir: tempfile::TempDir,
-}
-
-impl Tmpfs {
-    fn mount(bytes: u64) -> Option<Tmpfs> {
-        let dir = tempfile::tempdir().unwrap();
-        let ok = crate::common::command("mount")
-            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
-            .arg(dir.path())
-            .stderr(std::process::Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        if !ok {
-            eprintln!("SKIPPED: cannot mount a tmpfs here (needs root); full-disk case not run");
-            return None;
-        }
-        Some(Tmpfs { dir })
-    }
-
-    fn path(&self) -> &Path {
-        self.dir.path()
-    }
-
-    /// Fills the file system until at most `leave` bytes are free.
-    fn fill(&self, leave: u64) {
-        use std::io::Write;
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(self.path().join("filler"))
-            .unwrap();
-        let block = vec![0xa5u8; 4096];
-        loop {
-            let free = vesica::io::fault::free_bytes(self.path()).unwrap();
-            if free <= leave {
-                break;
-            }
-            let n = (free - leave).min(block.len() as u64) as usize;
-            if f.write_all(&block[..n]).is_err() {
-                break;
-            }
-        }
-        let _ = f.flush();
-    }
-
-    fn unfill(&self) {
-        std::fs::remove_file(self.path().join("filler")).unwrap();
-    }
-}
-
-impl Drop for Tmpfs {
-    fn drop(&mut self) {
-        let ok = crate::common::command("umount")
-            .arg(self.dir.path())
-            .status()
-            .is_ok_and(|s| s.success());
-        if !ok {
-            let _ = crate::common::command("umount")
-                .arg("-l")
-                .arg(self.dir.path())
-                .status();
-        }
-    }
-}
 
 /// The run written without faults: what a resume must reproduce bitwise.
 fn reference(dir: &Path, steps: u64) -> PathBuf {

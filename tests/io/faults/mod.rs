@@ -20,35 +20,14 @@ mod writer_errors;
 /// the HDF5 files (and their locks) that another test has open in this process.
 static SERIAL: Serial = Serial::new();
 
-const SCENE: &str = r#"
-seed = 3
-[mesh]
-p = 3
-q = 2
-[material]
-line_tension = 0.01
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.2
-fraction = 0.8
-[[material.types]]
-name = "soft"
-eps = 2.0
-kappa = 0.02
-fraction = 0.2
-[sampler]
-kind = "tempering"
-sweeps = 1000000
-replicas = 4
-t_min = 1e-4
-t_max = 1e-2
-exchange_every = 5
-[output]
-sample_every = 20
-frame_every = 100
-checkpoint_every = 50
-"#;
+/// Two-type tempering on (3,2), four slots, checkpoints every 50 sweeps of a million.
+fn scene() -> Scene {
+    Scene::tempering()
+        .seed(3)
+        .fractions(&[0.8, 0.2])
+        .sweeps(SWEEPS)
+        .checkpoint_every(50)
+}
 const SWEEPS: u64 = 1_000_000;
 const SLOTS: usize = 4;
 const N: usize = 10 * (9 + 6 + 4) + 2;
@@ -68,7 +47,7 @@ fn fixture() -> &'static Fixture {
     F.get_or_init(|| {
         let _s = SERIAL.hold();
         let dir = tempfile::tempdir().unwrap();
-        let scene = write_scene(dir.path(), "s.toml", SCENE);
+        let scene = scene().write(dir.path(), "s.toml");
         let out = dir.path().join("o.h5");
         let mut child = spawn_run(&scene, &out, Duration::from_millis(300));
         signal(&child, "INT");
@@ -77,15 +56,12 @@ fn fixture() -> &'static Fixture {
         let cp_path = crate::common::checkpoint_of(&out);
         // The run writes the binary checkpoint; the edits of the corpus are made to its
         // JSON form (format_version 2, still read), whose fields have names.
-        let written = vesica::io::checkpoint::read(&cp_path).unwrap();
-        assert_eq!(
-            written.format_version,
-            vesica::io::checkpoint::FORMAT_VERSION
-        );
-        let bytes = vesica::io::checkpoint::encode_json(&written).unwrap();
+        let written = checkpoint::read(&cp_path).unwrap();
+        assert_eq!(written.format_version, checkpoint::FORMAT_VERSION);
+        let bytes = checkpoint::encode_json(&written).unwrap();
         std::fs::write(&cp_path, &bytes).unwrap();
         let f = hdf5::File::open(&out).unwrap();
-        let scene = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+        let scene = attr_text(&f, "scene");
         let stored = vesica::io::h5::stored_rows(&f).unwrap();
         drop(f);
         Fixture {

@@ -5,31 +5,23 @@ use super::*;
 
 /// One type at a constant temperature, starting from a step far too large (acceptance
 /// a few per cent): 30 stages of 20 sweeps.
-fn scene(adapt: bool) -> String {
-    let table = if adapt {
-        "[sampler.step_adapt]\ntarget = 0.3\nevery = 20\n"
+fn scene(adapt: bool) -> Scene {
+    let s = Scene::new()
+        .seed(4)
+        .mesh(4, 2)
+        .material(2.0, 200.0)
+        .set("sampler.kind", "anneal")
+        .sweeps(600)
+        .step(0.5)
+        .set("sampler.schedule.kind", "constant")
+        .set("sampler.schedule.t_start", 1e-4)
+        .sample_every(10);
+    if adapt {
+        s.set("sampler.step_adapt.target", 0.3)
+            .set("sampler.step_adapt.every", 20)
     } else {
-        ""
-    };
-    format!(
-        r#"seed = 4
-[mesh]
-p = 4
-q = 2
-[material]
-eps = 2.0
-fvk = 200.0
-[sampler]
-kind = "anneal"
-sweeps = 600
-step = 0.5
-{table}[sampler.schedule]
-kind = "constant"
-t_start = 1e-4
-[output]
-sample_every = 10
-"#
-    )
+        s
+    }
 }
 
 fn read(f: &hdf5::File, name: &str) -> Vec<f64> {
