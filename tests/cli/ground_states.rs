@@ -195,16 +195,14 @@ fn recommended_method_runs_as_a_base_under_a_shell() {
     let dir = tempfile::tempdir().unwrap();
     let method = Path::new(ROOT).join("runs/ground_state.toml");
     let scene = dir.path().join("shell.toml");
-    std::fs::write(
-        &scene,
-        format!(
-            "base = {:?}\n[mesh]\np = 3\nq = 1\n[material]\nline_tension = 5e-3\n\
-             [[material.types]]\nname = \"hard\"\neps = 2.0\nkappa = 0.05\nfraction = 0.8\n\
-             [[material.types]]\nname = \"soft\"\neps = 2.0\nkappa = 0.001\nfraction = 0.2\n",
-            method.to_str().unwrap()
-        ),
-    )
-    .unwrap();
+    let hard = crate::common::Type::new("hard", 2.0, 0.05);
+    let soft = crate::common::Type::new("soft", 2.0, 0.001);
+    crate::common::Scene::new()
+        .set("base", method.to_str().unwrap())
+        .mesh(3, 1)
+        .line_tension(5e-3)
+        .types(&[hard, soft], &[0.8, 0.2])
+        .write(dir.path(), "shell.toml");
     let out = dir.path().join("o.h5");
     let o = crate::common::command(env!("CARGO_BIN_EXE_vesica"))
         .arg("run")

@@ -105,14 +105,7 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
     assert!(l.contains("--dependency=afterany:4242"), "{l}");
     assert!(text(&o).contains("tasks 0-5"));
     // Cores and memory from `vesica sweep --estimate` (one replica; its memory).
-    let est = String::from_utf8(
-        crate::common::command(env!("CARGO_BIN_EXE_vesica"))
-            .args(["sweep", sweep.to_str().unwrap(), "-o", "x", "--estimate"])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .unwrap();
+    let est = stdout(&outcome(&["sweep", s(&sweep), "-o", "x", "--estimate"]));
     let mem: u64 = est
         .trim()
         .strip_prefix("points=6 threads=1 memory_mib=")
@@ -435,14 +428,7 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
         .unwrap_or_else(|| panic!("no job id in {said}"))
         .to_string();
     // The tasks' cores and memory are the sweep's own estimate.
-    let est = String::from_utf8(
-        crate::common::command(env!("CARGO_BIN_EXE_vesica"))
-            .args(["sweep", sweep.to_str().unwrap(), "-o", "x", "--estimate"])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .unwrap();
+    let est = stdout(&outcome(&["sweep", s(&sweep), "-o", "x", "--estimate"]));
     let mem = est
         .split_whitespace()
         .find_map(|kv| kv.strip_prefix("memory_mib="))

@@ -237,48 +237,23 @@ fn noisy_shell_is_crumpled() {
     assert_eq!(read_report(&path, 0).unwrap(), r);
 }
 
-const SCENE: &str = r#"
-seed = 3
-[mesh]
-p = 6
-q = 3
-[material]
-eps = 2.0
-fvk = 3500.0
-[energy]
-bend = "seung-nelson"
-[sampler]
-kind = "anneal"
-sweeps = 20000
-step = 0.05
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 0.0
-[output]
-sample_every = 1000
-frame_every = 20000
-checkpoint_every = 20000
-"#;
+/// A buckled (6,3) shell: an anneal at fvk 3500 to T = 0.
+fn scene() -> crate::common::Scene {
+    crate::common::Scene::new()
+        .seed(3)
+        .mesh(6, 3)
+        .material(2.0, 3500.0)
+        .set("energy.bend", "seung-nelson")
+        .set("sampler.kind", "anneal")
+        .sweeps(20_000)
+        .step(0.05)
+        .schedule("linear", 1e-3, 0.0)
+        .sample_every(1000)
+        .frame_every(20_000)
+}
 
 fn anneal(dir: &Path) -> std::path::PathBuf {
-    let scene = dir.join("ico.toml");
-    std::fs::write(&scene, SCENE).unwrap();
-    let out = dir.join("ico.h5");
-    let run = crate::common::command(env!("CARGO_BIN_EXE_vesica"))
-        .arg("run")
-        .arg(&scene)
-        .arg("-o")
-        .arg(&out)
-        .arg("-q")
-        .output()
-        .expect("run vesica");
-    assert!(
-        run.status.success(),
-        "vesica run failed: {}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    out
+    crate::common::run_scene(dir, "ico.toml", &scene(), "ico.h5")
 }
 
 /// A (6,3) shell annealed at gamma = 3500 through the CLI is an icosahedron; the

@@ -26,6 +26,20 @@ fn live() -> Scene {
         .checkpoint_every(4000)
 }
 
+/// `vesica export H5 --format vtk --frame -1 -o OUT`: the last frame flushed.
+fn export_last_frame(h5: &Path, out: &Path) -> Output {
+    outcome(&[
+        "export",
+        s(h5),
+        "--format",
+        "vtk",
+        "--frame",
+        "-1",
+        "-o",
+        s(out),
+    ])
+}
+
 /// python3 with the tree's package; None (and a note) where python3 or h5py is missing.
 fn python(code: &str, file: &Path) -> Option<Output> {
     let o = command("python3")
@@ -80,16 +94,7 @@ fn every_reader_opens_a_run_being_written_and_the_run_is_unchanged() {
     let o = outcome(&["export", s(&h5), "--format", "xdmf", "-o", s(&e)]);
     assert!(o.status.success(), "export xdmf: {}", stderr(&o));
     let last = dir.path().join("last.vtp");
-    let o = outcome(&[
-        "export",
-        s(&h5),
-        "--format",
-        "vtk",
-        "--frame",
-        "-1",
-        "-o",
-        s(&last),
-    ]);
+    let o = export_last_frame(&h5, &last);
     assert!(o.status.success(), "export vtk: {}", stderr(&o));
     assert!(std::fs::metadata(&last).unwrap().len() > 1000);
     // energy compares the final state's stored energies: there is none yet.
@@ -162,16 +167,7 @@ fn a_swmr_run_killed_hard_opens_read_only_and_resumes_by_itself() {
         stdout(&info)
     );
     let last = dir.path().join("k.vtp");
-    let o = outcome(&[
-        "export",
-        s(&h5),
-        "--format",
-        "vtk",
-        "--frame",
-        "-1",
-        "-o",
-        s(&last),
-    ]);
+    let o = export_last_frame(&h5, &last);
     assert!(o.status.success(), "export: {}", stderr(&o));
     if let Some(o) = python(PY_KILLED, &h5) {
         assert!(o.status.success(), "python: {}", stderr(&o));

@@ -25,6 +25,8 @@ use vesica::sampler::Chain;
 use vesica::setup::{place_types, stream, TypeInfo};
 use vesica::state::Shell;
 
+use crate::common::{datasets, Scene, Type};
+
 /// Large enough that classes and swap rounds span several chunks (of 16): the phases
 /// really split across threads.
 const P: u32 = 10;
@@ -268,96 +270,53 @@ fn a_parallel_sweep_equals_its_moves_made_one_at_a_time() {
 
 // ---- Whole runs through the driver ----
 
-const ONE_TYPE: &str = r#"
-[mesh]
-p = 8
-q = 4
-[material]
-eps = 2.0
-fvk = 800.0
-"#;
+// Each scene here is a material, a sampler and the output, composed.
 
-const CRITICAL: &str = r#"
-[mesh]
-p = 8
-q = 4
-[material]
-eps = 2.0
-fvk = 800.0
-[energy]
-bend = "critical"
-theta_c_deg = 8.0
-"#;
-
-const TWO_TYPES: &str = r#"
-[mesh]
-p = 8
-q = 4
-[material]
-line_tension = 0.004
-[[material.types]]
-name = "hard"
-eps = 2.0
-kappa = 0.3
-fraction = 0.7
-[[material.types]]
-name = "soft"
-eps = 1.0
-kappa = 0.01
-fraction = 0.3
-"#;
-
-const OUTPUT: &str = r#"
-[output]
-sample_every = 10
-frame_every = 20
-checkpoint_every = 20
-"#;
-
-fn anneal() -> String {
-    r#"seed = 3
-[sampler]
-kind = "anneal"
-order = "colour"
-sweeps = 60
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 1e-4
-"#
-    .into()
+fn one_type(s: Scene) -> Scene {
+    s.mesh(8, 4).material(2.0, 800.0)
 }
 
-fn tempering() -> String {
-    r#"seed = 4
-[sampler]
-kind = "tempering"
-order = "colour"
-sweeps = 60
-replicas = 3
-t_min = 1e-4
-t_max = 1e-3
-exchange_every = 5
-"#
-    .into()
+fn critical(s: Scene) -> Scene {
+    one_type(s)
+        .set("energy.bend", "critical")
+        .set("energy.theta_c_deg", 8.0)
 }
 
-fn population() -> String {
-    r#"seed = 5
-[sampler]
-kind = "population"
-order = "colour"
-sweeps = 60
-replicas = 3
-[sampler.schedule]
-kind = "linear"
-t_start = 1e-3
-t_end = 1e-4
-[sampler.population]
-ess_fraction = 0.95
-every = 10
-"#
-    .into()
+fn two_types(s: Scene) -> Scene {
+    s.mesh(8, 4).line_tension(0.004).types(
+        &[Type::new("hard", 2.0, 0.3), Type::new("soft", 1.0, 0.01)],
+        &[0.7, 0.3],
+    )
+}
+
+fn output(s: Scene) -> Scene {
+    s.sample_every(10).frame_every(20).checkpoint_every(20)
+}
+
+fn anneal(s: Scene) -> Scene {
+    s.seed(3)
+        .set("sampler.kind", "anneal")
+        .set("sampler.order", "colour")
+        .sweeps(60)
+        .schedule("linear", 1e-3, 1e-4)
+}
+
+fn tempering(s: Scene) -> Scene {
+    s.seed(4)
+        .set("sampler.order", "colour")
+        .temper(60, 3, 1e-4, 1e-3)
+        .exchange_every(5)
+}
+
+fn population(s: Scene) -> Scene {
+    s.seed(5)
+        .set("sampler.kind", "population")
+        .set("sampler.order", "colour")
+        .sweeps(60)
+        .replicas(3)
+        .schedule("linear", 1e-3, 1e-4)
+        .set("sampler.population.ess_fraction", 0.95)
+        .set("sampler.population.every", 10)
 }
 
 fn run_file(dir: &Path, name: &str, text: &str, threads: usize) -> std::path::PathBuf {
@@ -376,58 +335,22 @@ fn run_file(dir: &Path, name: &str, text: &str, threads: usize) -> std::path::Pa
     out
 }
 
-/// Every dataset of a file, as (name, bytes).
-fn datasets(file: &Path) -> Vec<(String, Vec<u8>)> {
-    fn collect(g: &hdf5::Group, prefix: &str, out: &mut Vec<(String, Vec<u8>)>) {
-        for name in g.member_names().unwrap() {
-            let path = format!("{prefix}/{name}");
-            if let Ok(sub) = g.group(&name) {
-                collect(&sub, &path, out);
-            } else {
-                let ds = g.dataset(&name).unwrap();
-                let size = ds.dtype().unwrap().size();
-                let raw: Vec<u8> = match size {
-                    1 => ds.read_raw::<u8>().unwrap(),
-                    4 => ds
-                        .read_raw::<u32>()
-                        .unwrap()
-                        .iter()
-                        .flat_map(|v| v.to_le_bytes())
-                        .collect(),
-                    8 => ds
-                        .read_raw::<u64>()
-                        .unwrap()
-                        .iter()
-                        .flat_map(|v| v.to_le_bytes())
-                        .collect(),
-                    s => panic!("{path}: element size {s}"),
-                };
-                out.push((path, raw));
-            }
-        }
-    }
-    let f = hdf5::File::open(file).unwrap();
-    let mut out = Vec::new();
-    collect(&f, "", &mut out);
-    out.sort_by(|a, b| a.0.cmp(&b.0));
-    out
-}
-
 #[test]
 fn runs_write_bitwise_the_same_file_on_one_two_and_three_threads() {
     let dir = tempfile::tempdir().unwrap();
+    type Part = fn(Scene) -> Scene;
     for (material, mname) in [
-        (ONE_TYPE, "one"),
-        (CRITICAL, "critical"),
-        (TWO_TYPES, "two"),
+        (one_type as Part, "one"),
+        (critical, "critical"),
+        (two_types, "two"),
     ] {
         for (sampler, sname) in [
-            (anneal(), "anneal"),
-            (tempering(), "tempering"),
-            (population(), "population"),
+            (anneal as Part, "anneal"),
+            (tempering, "tempering"),
+            (population, "population"),
         ] {
             let name = format!("{mname}_{sname}");
-            let text = format!("{sampler}{material}{OUTPUT}");
+            let text = output(material(sampler(Scene::new()))).text();
             let files: Vec<_> = [1, 2, 3]
                 .iter()
                 .map(|&k| datasets(&run_file(dir.path(), &name, &text, k)))

@@ -12,6 +12,8 @@ use vesica::mesh::Mesh;
 use vesica::model::{Material, Model, Term};
 use vesica::sampler::Chain;
 use vesica::scene::{parse, Scene};
+
+use crate::common;
 use vesica::setup::make_chains;
 use vesica::setup::{resolve_types, with_model, TypeInfo, WithModel};
 
@@ -88,17 +90,22 @@ fn case(name: &str, text: &str, t: f64) -> f64 {
     drift
 }
 
-fn one_type(fvk: f64, extra: &str) -> String {
-    format!("[mesh]\np = 4\nq = 2\n[material]\neps = 2.0\nfvk = {fvk:e}\n{extra}")
+fn one_type(fvk: f64) -> common::Scene {
+    common::Scene::new().mesh(4, 2).material(2.0, fvk)
 }
 
-fn two_type(soft_fraction: f64, soft_eps: f64, gamma: f64) -> String {
-    format!(
-        "[mesh]\np = 4\nq = 2\n[material]\nline_tension = {gamma:e}\n\
-         [[material.types]]\nname = \"hard\"\neps = 2.0\nkappa = 0.5\nfraction = {:e}\n\
-         [[material.types]]\nname = \"soft\"\neps = {soft_eps:e}\nkappa = 0.005\nfraction = {soft_fraction:e}\n",
-        1.0 - soft_fraction
-    )
+fn critical(s: common::Scene, theta_c_deg: f64) -> common::Scene {
+    s.set("energy.bend", "critical")
+        .set("energy.theta_c_deg", theta_c_deg)
+}
+
+fn two_type(soft_fraction: f64, soft_eps: f64, gamma: f64) -> common::Scene {
+    let hard = common::Type::new("hard", 2.0, 0.5);
+    let soft = common::Type::new("soft", soft_eps, 0.005);
+    common::Scene::new()
+        .mesh(4, 2)
+        .line_tension(gamma)
+        .types(&[hard, soft], &[1.0 - soft_fraction, soft_fraction])
 }
 
 #[test]
@@ -106,37 +113,46 @@ fn extreme_parameters_stay_finite_and_consistent() {
     println!("| case | T | E/N | acc | swap acc | drift |");
     println!("|---|---|---|---|---|---|");
     for fvk in [1.0, 1e3, 1e7] {
-        case(&format!("fvk = {fvk:e}"), &one_type(fvk, ""), 1e-4);
+        case(&format!("fvk = {fvk:e}"), &one_type(fvk).text(), 1e-4);
     }
     for theta in [1.0, 14.0, 180.0] {
         case(
             &format!("critical, theta_c = {theta}"),
-            &one_type(
-                3500.0,
-                &format!("[energy]\nbend = \"critical\"\ntheta_c_deg = {theta}\n"),
-            ),
+            &critical(one_type(3500.0), theta).text(),
             1e-4,
         );
     }
-    case("T = 0", &one_type(3500.0, ""), 0.0);
-    case("T = 10 (crumpling)", &one_type(3500.0, ""), 10.0);
+    case("T = 0", &one_type(3500.0).text(), 0.0);
+    case("T = 10 (crumpling)", &one_type(3500.0).text(), 10.0);
     case(
         "T = 10, critical 5 deg",
-        &one_type(3500.0, "[energy]\nbend = \"critical\"\ntheta_c_deg = 5.0\n"),
+        &critical(one_type(3500.0), 5.0).text(),
         10.0,
     );
-    case("soft fraction 0", &two_type(0.0, 2.0, 0.01), 1e-4);
-    case("soft fraction 1", &two_type(1.0, 2.0, 0.01), 1e-4);
-    case("soft eps 1e-6 of hard", &two_type(0.05, 2e-6, 0.0), 1e-4);
-    case("soft eps 1e-6, T = 10", &two_type(0.05, 2e-6, 0.01), 10.0);
+    case("soft fraction 0", &two_type(0.0, 2.0, 0.01).text(), 1e-4);
+    case("soft fraction 1", &two_type(1.0, 2.0, 0.01).text(), 1e-4);
+    case(
+        "soft eps 1e-6 of hard",
+        &two_type(0.05, 2e-6, 0.0).text(),
+        1e-4,
+    );
+    case(
+        "soft eps 1e-6, T = 10",
+        &two_type(0.05, 2e-6, 0.01).text(),
+        10.0,
+    );
     case(
         "kappa~ = 0",
-        "[mesh]\np = 4\nq = 2\n[material]\neps = 2.0\nkappa = 0.0\n",
+        &common::Scene::new()
+            .mesh(4, 2)
+            .set("material.eps", 2.0)
+            .set("material.kappa", 0.0)
+            .text(),
         1e-4,
     );
     case(
         "pressure 0.1, T = 1e-3",
-        &one_type(100.0, "[energy]\npressure = 0.1\n"),
+        &one_type(100.0).set("energy.pressure", 0.1).text(),
         1e-3,
     );
 }

@@ -1,6 +1,9 @@
 //! The library's physics and engine tests in one binary (one link instead of ten):
 //! no test here starts a vesica process. Run one module with
 //! `cargo test --release --test physics hmc::`.
+#[path = "../common/mod.rs"]
+mod common;
+
 mod adaptive_ladder;
 mod colour;
 mod equipartition;

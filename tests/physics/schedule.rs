@@ -54,25 +54,14 @@ fn schedules_follow_their_formulas_and_end_exactly_at_t_end() {
 
 #[test]
 fn tempering_slots_are_geometric_and_the_schedule_scales_them() {
-    let text = r#"
-[mesh]
-p = 2
-q = 0
-[material]
-eps = 1.0
-kappa = 1.0
-[sampler]
-kind = "tempering"
-sweeps = 11
-replicas = 5
-t_min = 1e-4
-t_max = 1e-2
-[sampler.schedule]
-kind = "linear"
-t_start = 2.0
-t_end = 0.0
-"#;
-    let scene = vesica::scene::parse(Path::new("t.toml"), text, &[])
+    let text = crate::common::Scene::new()
+        .mesh(2, 0)
+        .set("material.eps", 1.0)
+        .set("material.kappa", 1.0)
+        .temper(11, 5, 1e-4, 1e-2)
+        .schedule("linear", 2.0, 0.0)
+        .text();
+    let scene = vesica::scene::parse(Path::new("t.toml"), &text, &[])
         .unwrap()
         .scene;
     let t = temperature_plan(&scene);

@@ -40,7 +40,7 @@ fn check_broken_file(what: &str, file: &Path) {
 /// A complete run of the valid scene into `dir/name`.
 fn real_run(dir: &Path, name: &str) -> PathBuf {
     let scene = dir.join("valid.toml");
-    std::fs::write(&scene, VALID).unwrap();
+    std::fs::write(&scene, valid().text()).unwrap();
     let out = dir.join(name);
     let o = run_in(
         dir,

@@ -107,10 +107,7 @@ fn check_corpus_file(file_name: &str) {
     if out.exists() {
         bad.push("the output file was created".into());
     }
-    let left = entries(work.path());
-    if !left.is_empty() {
-        bad.push(format!("files were created: {left:?}"));
-    }
+    only_files(work.path(), &[], &mut bad);
     assert!(
         bad.is_empty(),
         "{}",

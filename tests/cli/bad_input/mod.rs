@@ -25,21 +25,16 @@ fn corpus_dir() -> PathBuf {
 }
 
 /// A valid scene that runs in well under a second.
-const VALID: &str = r#"
-seed = 3
-[mesh]
-p = 3
-q = 1
-[material]
-eps = 2.0
-fvk = 2000.0
-[sampler]
-sweeps = 200
-[output]
-sample_every = 20
-frame_every = 50
-checkpoint_every = 50
-"#;
+fn valid() -> crate::common::Scene {
+    crate::common::Scene::new()
+        .seed(3)
+        .mesh(3, 1)
+        .material(2.0, 2000.0)
+        .sweeps(200)
+        .sample_every(20)
+        .frame_every(50)
+        .checkpoint_every(50)
+}
 
 struct Outcome {
     code: Option<i32>,
@@ -163,6 +158,14 @@ fn entries(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
+}
+
+/// Adds a problem to `bad` unless `dir` holds exactly the files `kept` (sorted).
+fn only_files(dir: &Path, kept: &[&str], bad: &mut Vec<String>) {
+    let left = entries(dir);
+    if left != kept {
+        bad.push(format!("files were created: {left:?}"));
+    }
 }
 
 fn report(what: &str, o: &Outcome, bad: &[String]) -> String {

@@ -14,10 +14,7 @@ fn a_missing_scene_file() {
         &["run".into(), s(&scene), "-o".into(), s(&out), "-q".into()],
     );
     let mut bad = contract_violations(&o, Some(&scene), None);
-    let left = entries(work.path());
-    if !left.is_empty() {
-        bad.push(format!("files were created: {left:?}"));
-    }
+    only_files(work.path(), &[], &mut bad);
     assert!(
         bad.is_empty(),
         "{}",
@@ -29,17 +26,14 @@ fn a_missing_scene_file() {
 fn an_output_in_a_missing_directory() {
     let work = tempfile::tempdir().unwrap();
     let scene = work.path().join("valid.toml");
-    std::fs::write(&scene, VALID).unwrap();
+    std::fs::write(&scene, valid().text()).unwrap();
     let out = work.path().join("no_such_dir").join("out.h5");
     let o = run_in(
         work.path(),
         &["run".into(), s(&scene), "-o".into(), s(&out), "-q".into()],
     );
     let mut bad = contract_violations(&o, Some(&out), None);
-    let left = entries(work.path());
-    if left != ["valid.toml"] {
-        bad.push(format!("files were created: {left:?}"));
-    }
+    only_files(work.path(), &["valid.toml"], &mut bad);
     assert!(
         bad.is_empty(),
         "{}",
@@ -80,10 +74,7 @@ fn an_existing_output_is_left_unchanged_by_a_bad_scene() {
         if std::fs::read(&out).ok().as_deref() != Some(before.as_slice()) {
             bad.push("the existing output file was changed or removed".into());
         }
-        let left = entries(work.path());
-        if left != ["precious.h5"] {
-            bad.push(format!("files were created: {left:?}"));
-        }
+        only_files(work.path(), &["precious.h5"], &mut bad);
         assert!(
             bad.is_empty(),
             "{}",

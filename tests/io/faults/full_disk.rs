@@ -11,6 +11,48 @@ use crate::common::{assert_same_datasets, datasets, status_of, Tmpfs};
 use vesica::io::checkpoint;
 use vesica::io::writer::Writer;
 
+/// A full-disk case: the fixture made, this folder's tests kept apart, and a tmpfs of
+/// `bytes` mounted (None where it cannot be: the case is skipped, and says so).
+fn full_disk(bytes: u64) -> Option<Disk> {
+    let _ = fixture();
+    let serial = SERIAL.hold();
+    Some(Disk {
+        fs: Tmpfs::mount(bytes)?,
+        _serial: serial,
+    })
+}
+
+/// The tmpfs of a full-disk case (unmounted before the next case may start).
+struct Disk {
+    fs: Tmpfs,
+    _serial: std::sync::MutexGuard<'static, ()>,
+}
+
+impl std::ops::Deref for Disk {
+    type Target = Tmpfs;
+    fn deref(&self) -> &Tmpfs {
+        &self.fs
+    }
+}
+
+/// Reopens `out` where its checkpoint `cp` left it and writes the rest of the `steps`,
+/// as `vesica resume` would: the file ends complete.
+fn finish_from_checkpoint(out: &Path, cp: &Path, swmr: bool, steps: u64) {
+    let c = checkpoint::read(cp).unwrap();
+    let w = Writer::append(
+        out,
+        &info(),
+        c.samples_written as usize,
+        c.frames_written as usize,
+        swmr,
+    )
+    .unwrap();
+    let mut rows = (c.samples_written, c.frames_written);
+    feed(&w, cp, c.done + 1, steps, &mut rows);
+    w.finish(final_record(steps)).unwrap();
+    assert_eq!(status_of(out), "complete");
+}
+
 /// The run written without faults: what a resume must reproduce bitwise.
 fn reference(dir: &Path, steps: u64) -> PathBuf {
     let out = dir.join("reference.h5");
@@ -25,9 +67,7 @@ fn reference(dir: &Path, steps: u64) -> PathBuf {
 
 #[test]
 fn full_disk_at_creation_leaves_no_file() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(4 << 20) else {
+    let Some(fs) = full_disk(4 << 20) else {
         return;
     };
     fs.fill(32 * 1024);
@@ -62,9 +102,7 @@ fn full_disk_at_creation_leaves_no_file() {
 
 #[test]
 fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(8 << 20) else {
+    let Some(fs) = full_disk(8 << 20) else {
         return;
     };
     let reference = reference(fs.path(), 40);
@@ -126,26 +164,13 @@ fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
 
     // Space freed: a resume from the checkpoint finishes the run bitwise identical.
     fs.unfill();
-    let w = Writer::append(
-        &out,
-        &info(),
-        c.samples_written as usize,
-        c.frames_written as usize,
-        false,
-    )
-    .unwrap();
-    let mut rows = (c.samples_written, c.frames_written);
-    feed(&w, &cp, c.done + 1, 40, &mut rows);
-    w.finish(final_record(40)).unwrap();
-    assert_eq!(status_of(&out), "complete");
+    finish_from_checkpoint(&out, &cp, false, 40);
     assert_same_datasets(&reference, &out, "resumed after a full disk");
 }
 
 #[test]
 fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(8 << 20) else {
+    let Some(fs) = full_disk(8 << 20) else {
         return;
     };
     let out = fs.path().join("o.h5");
@@ -187,9 +212,7 @@ fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
 
 #[test]
 fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(8 << 20) else {
+    let Some(fs) = full_disk(8 << 20) else {
         return;
     };
     // Long enough to use up what creating the file reserved.
@@ -222,30 +245,16 @@ fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
         assert!(!f.link_exists("final"));
         assert_eq!(vesica::io::h5::stored_rows(&f).unwrap(), rows);
         drop(f);
-        let c = checkpoint::read(&cp).unwrap();
-        assert_eq!(c.done, 55);
+        assert_eq!(checkpoint::read(&cp).unwrap().done, 55);
         // And the run finishes from its checkpoint, bitwise as without the fault.
-        let w = Writer::append(
-            &out,
-            &info(),
-            c.samples_written as usize,
-            c.frames_written as usize,
-            swmr,
-        )
-        .unwrap();
-        let mut rows = (c.samples_written, c.frames_written);
-        feed(&w, &cp, c.done + 1, STEPS, &mut rows);
-        w.finish(final_record(STEPS)).unwrap();
-        assert_eq!(status_of(&out), "complete");
+        finish_from_checkpoint(&out, &cp, swmr, STEPS);
         assert_same_datasets(&reference, &out, "finished after a full disk");
     }
 }
 
 #[test]
 fn full_disk_on_reopening_refuses_before_touching_the_file() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(4 << 20) else {
+    let Some(fs) = full_disk(4 << 20) else {
         return;
     };
     let out = fs.path().join("o.h5");

@@ -7,9 +7,9 @@ use super::*;
 /// (SIGINT) after `int_at`, each resumed on 1 thread: the same datasets, bit for bit.
 /// (The interrupted runs use 2 threads, so the resume also changes the thread count.)
 /// On a loaded machine a signal may land after the end: then it is tried again earlier.
-fn resumes_bit_for_bit(name: &str, text: &str, kill_at: u64, int_at: u64) {
+fn resumes_bit_for_bit(name: &str, scene: &Scene, kill_at: u64, int_at: u64) {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), &format!("{name}.toml"), text);
+    let scene = scene.write(dir.path(), &format!("{name}.toml"));
     let whole = dir.path().join("whole.h5");
     run_with_threads(&scene, &whole, 1);
     for (sig, first) in [("KILL", kill_at), ("INT", int_at)] {
@@ -101,7 +101,7 @@ fn step_adaptation_resumes_bit_for_bit() {
 fn population_and_ladders_are_independent_of_the_thread_count() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    for (name, text) in [
+    for (name, scene) in [
         ("population", population_scene()),
         ("ladder_lt", line_tension_ladder_scene()),
         ("ladder_tc", theta_c_ladder_scene()),
@@ -109,7 +109,7 @@ fn population_and_ladders_are_independent_of_the_thread_count() {
         ("population_hmc", population_hmc_scene()),
         ("step_adapt", step_adapt_scene()),
     ] {
-        let scene = write_scene(dir.path(), &format!("{name}.toml"), &text);
+        let scene = scene.write(dir.path(), &format!("{name}.toml"));
         let one = dir.path().join(format!("{name}1.h5"));
         let two = dir.path().join(format!("{name}2.h5"));
         run_with_threads(&scene, &one, 1);

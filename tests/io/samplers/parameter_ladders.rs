@@ -59,7 +59,7 @@ fn check_ladder_energies(file: &Path, key: vesica::scene::LadderKey, values: &[f
 fn line_tension_ladder_energies_are_each_slots_own() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "lt.toml", &line_tension_ladder_scene());
+    let scene = line_tension_ladder_scene().write(dir.path(), "lt.toml");
     let out = dir.path().join("lt.h5");
     run_with_threads(&scene, &out, 2);
     check_ladder_energies(
@@ -74,7 +74,7 @@ fn line_tension_ladder_energies_are_each_slots_own() {
 fn theta_c_ladder_energies_are_each_slots_own() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "tc.toml", &theta_c_ladder_scene());
+    let scene = theta_c_ladder_scene().write(dir.path(), "tc.toml");
     let out = dir.path().join("tc.h5");
     run_with_threads(&scene, &out, 2);
     check_ladder_energies(&out, vesica::scene::LadderKey::ThetaC, &[8.0, 8.5, 9.0]);
@@ -270,7 +270,7 @@ fn hamiltonian_log_ratio_is_exact() {
 /// its fresh energy.
 #[test]
 fn equal_ladder_values_accept_every_exchange() {
-    let text = line_tension_ladder_scene();
+    let text = line_tension_ladder_scene().text();
     let mut loaded = vesica::scene::parse(Path::new("equal.toml"), &text, &[]).unwrap();
     let scene = &mut loaded.scene;
     scene.sampler.parameter_ladder.as_mut().unwrap().values = vec![0.004; 4];

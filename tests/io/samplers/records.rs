@@ -11,7 +11,7 @@ use super::*;
 fn population_records_and_best() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "population.toml", &population_scene());
+    let scene = population_scene().write(dir.path(), "population.toml");
     let out = dir.path().join("p.h5");
     run_with_threads(&scene, &out, 2);
     let f = hdf5::File::open(&out).unwrap();
@@ -127,8 +127,8 @@ fn population_records_and_best() {
 fn anneal_restarts_are_independent_chains_and_keep_the_best() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let three = write_scene(dir.path(), "three.toml", &anneal_scene(3));
-    let one = write_scene(dir.path(), "one.toml", &anneal_scene(1));
+    let three = anneal_scene(3).write(dir.path(), "three.toml");
+    let one = anneal_scene(1).write(dir.path(), "one.toml");
     let (o3, o1) = (dir.path().join("three.h5"), dir.path().join("one.h5"));
     run_with_threads(&three, &o3, 2);
     run_with_threads(&one, &o1, 1);
@@ -203,7 +203,7 @@ fn stopped_after(scene: &Path, out: &Path, sweeps: u64) -> vesica::io::checkpoin
 fn hmc_runs_and_adapts_during_the_burn_in_then_freezes() {
     let _s = SERIAL.hold();
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "hmc.toml", &hmc_scene());
+    let scene = hmc_scene().write(dir.path(), "hmc.toml");
     let out = dir.path().join("hmc.h5");
     let cp = stopped_after(&scene, &out, 600);
     assert_eq!(cp.chains.len(), 2);
@@ -226,13 +226,11 @@ fn hmc_runs_and_adapts_during_the_burn_in_then_freezes() {
             "not frozen after the burn-in"
         );
     }
-    let plain_text = hmc_scene()
-        .split("[sampler.hmc]")
-        .next()
-        .unwrap()
-        .to_string()
-        + "[output]\nsample_every = 50\nframe_every = 50\n";
-    let plain = write_scene(dir.path(), "plain.toml", &plain_text);
+    // The same scene without HMC, and without checkpoints.
+    let plain = hmc_scene()
+        .unset("sampler.hmc")
+        .unset("output.checkpoint_every")
+        .write(dir.path(), "plain.toml");
     let (a, b) = (dir.path().join("a.h5"), dir.path().join("b.h5"));
     run_with_threads(&scene, &a, 1);
     run_with_threads(&plain, &b, 1);

@@ -14,24 +14,19 @@ mod across_processes;
 mod refusals;
 mod runs;
 
-const BASE: &str = r#"
-seed = 3
-[mesh]
-p = 2
-q = 1
-[material]
-eps = 2.0
-fvk = 100.0
-[energy]
-bend = "critical"
-theta_c_deg = 10.0
-[sampler]
-sweeps = 5000
-[output]
-sample_every = 20
-frame_every = 50
-checkpoint_every = 50
-"#;
+/// The base of the sweeps here: a small critical-angle anneal with checkpoints.
+fn base() -> crate::common::Scene {
+    crate::common::Scene::new()
+        .seed(3)
+        .mesh(2, 1)
+        .material(2.0, 100.0)
+        .set("energy.bend", "critical")
+        .set("energy.theta_c_deg", 10.0)
+        .sweeps(5000)
+        .sample_every(20)
+        .frame_every(50)
+        .checkpoint_every(50)
+}
 
 /// Keys deliberately not in alphabetical order: the file's order must be kept.
 const GRID: &str = r#"
@@ -55,7 +50,7 @@ fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
 
 fn setup(sweep_text: &str) -> (tempfile::TempDir, PathBuf, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("base.toml"), BASE).unwrap();
+    base().write(dir.path(), "base.toml");
     let file = dir.path().join("sweep.toml");
     std::fs::write(&file, sweep_text).unwrap();
     let out = dir.path().join("out");
