@@ -19,13 +19,14 @@ use std::sync::Arc;
 
 use vesica::mc::{ChainState, SweepOrder, VesicleChain};
 use vesica::mesh::Mesh;
-use vesica::model::{Absent, Bend, Critical, LineTension, Material, Model, SeungNelson, Term};
-use vesica::model::{Typed, Uniform};
+use vesica::model::Uniform;
+use vesica::model::{Absent, Bend, Critical, Material, Model, SeungNelson, Term};
 use vesica::sampler::Chain;
-use vesica::setup::{place_types, stream, TypeInfo};
+use vesica::setup::stream;
 use vesica::state::Shell;
 
 use crate::common::{datasets, Scene, Type};
+use crate::support::{typed_chain, LtChain};
 
 /// Large enough that classes and swap rounds span several chunks (of 16): the phases
 /// really split across threads.
@@ -67,33 +68,15 @@ fn critical_chain() -> VesicleChain<Uniform, Bend<Critical>, Absent, Absent> {
     VesicleChain::new(model, shell, 1, stream(6, 1), 0.05).with_order(SweepOrder::Colour)
 }
 
-type LtChain = VesicleChain<Typed, Bend<SeungNelson>, LineTension, Absent>;
-
 fn two_component_chain(seed: u64) -> LtChain {
     let mesh = Arc::new(Mesh::icosadeltahedron(P, Q));
     let n = mesh.n_vertices();
-    let types = [(2.0, 0.5, n - n / 3), (1.0, 0.05, n / 3)];
-    let infos: Vec<TypeInfo> = types
-        .iter()
-        .enumerate()
-        .map(|(k, &(eps, kappa, count))| TypeInfo {
-            name: format!("t{k}"),
-            eps,
-            kappa,
-            count,
-        })
-        .collect();
-    let mut rng = stream(seed, 1);
-    let placed = place_types(&infos, &mut rng);
-    let model = Arc::new(Model::new(
-        mesh.clone(),
-        Typed::new(&types.map(|(e, k, _)| (e, k))),
-        Bend(SeungNelson),
-        LineTension { gamma: 2e-3 },
-        Absent,
-    ));
-    let shell = Shell::new(&mesh, mesh.positions.clone(), placed);
-    VesicleChain::new(model, shell, 2, rng, 0.05).with_order(SweepOrder::Colour)
+    typed_chain(
+        mesh,
+        &[(2.0, 0.5, n - n / 3), (1.0, 0.05, n / 3)],
+        seed,
+        SweepOrder::Colour,
+    )
 }
 
 /// The saved state as JSON text (what a checkpoint stores): equal text, equal bits.

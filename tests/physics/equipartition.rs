@@ -5,11 +5,12 @@ use std::sync::Arc;
 
 use vesica::mc::VesicleChain;
 use vesica::mesh::Mesh;
-use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, Model, SeungNelson, Uniform};
 use vesica::sampler::Chain;
 use vesica::setup::stream;
 use vesica::state::Shell;
+
+use crate::support::quench_to_minimum;
 
 #[test]
 fn low_temperature_energy_follows_equipartition() {
@@ -23,17 +24,7 @@ fn low_temperature_energy_follows_equipartition() {
         Absent,
     ));
     let mut shell = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
-    let q = quench(
-        &model,
-        &mut shell,
-        &QuenchOptions {
-            force_tolerance: 1e-11,
-            max_iterations: 200_000,
-            ..QuenchOptions::default()
-        },
-    );
-    assert!(q.converged, "{q:?}");
-    let e_min = q.energy_after.total();
+    let e_min = quench_to_minimum(&model, &mut shell);
     for (t, seed) in [(1e-7f64, 1u64), (1e-6, 2)] {
         // A step with acceptance of about 40-50%: zeta ~ sqrt(T / k).
         let step = 1.2 * t.sqrt();

@@ -9,11 +9,12 @@ use std::sync::Arc;
 use vesica::mc::hmc::{draw_momenta, kinetic, leapfrog};
 use vesica::mc::{ChainState, HmcParams, VesicleChain};
 use vesica::mesh::{Mesh, Vec3};
-use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, BendLaw, Critical, Material, Model, SeungNelson, Term, Uniform};
 use vesica::sampler::Chain;
 use vesica::setup::stream;
 use vesica::state::Shell;
+
+use crate::support::quench_to_minimum;
 
 type SmoothModel = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;
 
@@ -42,17 +43,8 @@ fn sphere<M: Material, B: Term<M>>(model: &Model<M, B, Absent, Absent>) -> Shell
 /// The shell quenched to its minimum, and the minimum energy.
 fn minimum(model: &SmoothModel) -> (Shell, f64) {
     let mut shell = sphere(model);
-    let q = quench(
-        model,
-        &mut shell,
-        &QuenchOptions {
-            force_tolerance: 1e-11,
-            max_iterations: 200_000,
-            ..QuenchOptions::default()
-        },
-    );
-    assert!(q.converged, "{q:?}");
-    (shell, q.energy_after.total())
+    let e = quench_to_minimum(model, &mut shell);
+    (shell, e)
 }
 
 fn params(steps: u32, dt: f64) -> HmcParams {

@@ -15,4 +15,5 @@ mod orders;
 mod population_exact;
 mod quench;
 mod schedule;
+mod support;
 mod tempering_exact;

@@ -23,11 +23,12 @@ use std::sync::Arc;
 
 use vesica::mc::{ChainState, SweepOrder, VesicleChain, BLOCK, LOOKAHEAD_MIN_VERTICES};
 use vesica::mesh::{Mesh, Vec3};
-use vesica::minimize::{quench, QuenchOptions};
 use vesica::model::{Absent, Bend, Displacement, LineTension, Model, SeungNelson, Typed, Uniform};
 use vesica::sampler::Chain;
-use vesica::setup::{place_types, stream, TypeInfo};
+use vesica::setup::stream;
 use vesica::state::Shell;
+
+use crate::support::{quench_to_minimum, typed_chain, LtChain};
 
 type SnModel = Model<Uniform, Bend<SeungNelson>, Absent, Absent>;
 
@@ -161,17 +162,7 @@ fn every_order_follows_equipartition_in_mean_and_variance() {
     let mesh = model.mesh.clone();
     let n = mesh.n_vertices();
     let mut shell = Shell::new(&mesh, mesh.positions.clone(), vec![0; n]);
-    let q = quench(
-        &model,
-        &mut shell,
-        &QuenchOptions {
-            force_tolerance: 1e-11,
-            max_iterations: 200_000,
-            ..QuenchOptions::default()
-        },
-    );
-    assert!(q.converged, "{q:?}");
-    let e_min = q.energy_after.total();
+    let e_min = quench_to_minimum(&model, &mut shell);
     let t = 1e-7f64;
     let dof = (3 * n - 6) as f64;
     for (k, order) in SweepOrder::ALL.into_iter().enumerate() {
@@ -223,7 +214,6 @@ fn every_order_follows_equipartition_in_mean_and_variance() {
 }
 
 type LtModel = Model<Typed, Bend<SeungNelson>, LineTension, Absent>;
-type LtChain = VesicleChain<Typed, Bend<SeungNelson>, LineTension, Absent>;
 
 /// Two types with identical eps and kappa, so only the line tension sees the types.
 fn lt_model(gamma: f64) -> Arc<LtModel> {
@@ -325,34 +315,15 @@ fn every_order_keeps_the_exact_type_distribution_of_a_two_component_shell() {
 }
 
 /// A three-type shell with line tension: swaps over several pairs in every sweep.
-fn three_types(
-    order: SweepOrder,
-    seed: u64,
-) -> VesicleChain<Typed, Bend<SeungNelson>, LineTension, Absent> {
+fn three_types(order: SweepOrder, seed: u64) -> LtChain {
     let mesh = Arc::new(Mesh::icosadeltahedron(6, 0));
     let n = mesh.n_vertices();
-    let types = [(2.0, 0.5, n - 60), (1.0, 0.05, 40), (1.5, 0.2, 20)];
-    let infos: Vec<TypeInfo> = types
-        .iter()
-        .enumerate()
-        .map(|(k, &(eps, kappa, count))| TypeInfo {
-            name: format!("t{k}"),
-            eps,
-            kappa,
-            count,
-        })
-        .collect();
-    let mut rng = stream(seed, 1);
-    let placed = place_types(&infos, &mut rng);
-    let model = Arc::new(Model::new(
-        mesh.clone(),
-        Typed::new(&types.map(|(e, k, _)| (e, k))),
-        Bend(SeungNelson),
-        LineTension { gamma: 2e-3 },
-        Absent,
-    ));
-    let shell = Shell::new(&mesh, mesh.positions.clone(), placed);
-    VesicleChain::new(model, shell, 3, rng, 0.05).with_order(order)
+    typed_chain(
+        mesh,
+        &[(2.0, 0.5, n - 60), (1.0, 0.05, 40), (1.5, 0.2, 20)],
+        seed,
+        order,
+    )
 }
 
 #[test]

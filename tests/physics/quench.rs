@@ -176,19 +176,24 @@ fn quench_never_raises_the_energy() {
     }
 }
 
+/// Two types (2, 0.5) and (0.7, 0.05) with a strong line tension (0.5).
+fn two_types(mesh: Arc<Mesh>) -> Model<Typed, Bend<SeungNelson>, LineTension, Absent> {
+    Model::new(
+        mesh,
+        Typed::new(&[(2.0, 0.5), (0.7, 0.05)]),
+        Bend(SeungNelson),
+        LineTension { gamma: 0.5 },
+        Absent,
+    )
+}
+
 /// Every budget from 0 to 400 steps on a small shell, so that some stop just after
 /// FIRE has stepped uphill (the case the best-configuration tracking is for).
 #[test]
 fn fire_never_raises_the_energy_whatever_the_budget() {
     let mesh = Arc::new(Mesh::icosadeltahedron(3, 2));
     let s = noisy_shell(&mesh, 5, 0.1, 2);
-    let model = Model::new(
-        mesh,
-        Typed::new(&[(2.0, 0.5), (0.7, 0.05)]),
-        Bend(SeungNelson),
-        LineTension { gamma: 0.5 },
-        Absent,
-    );
+    let model = two_types(mesh);
     // The trajectory is the same whatever the budget, so the best configuration seen
     // within a budget can only improve as the budget grows.
     let mut last = f64::INFINITY;
@@ -217,13 +222,7 @@ fn fire_never_raises_the_energy_whatever_the_budget() {
 fn quench_is_bitwise_deterministic() {
     let mesh = Arc::new(Mesh::icosadeltahedron(3, 2));
     let s = noisy_shell(&mesh, 9, 0.1, 2);
-    let model = Model::new(
-        mesh,
-        Typed::new(&[(2.0, 0.5), (0.7, 0.05)]),
-        Bend(SeungNelson),
-        LineTension { gamma: 0.5 },
-        Absent,
-    );
+    let model = two_types(mesh);
     for method in [QuenchMethod::Fire, QuenchMethod::Lbfgs] {
         for kinked in [false, true] {
             let opts = QuenchOptions {

@@ -42,10 +42,7 @@ fn real_run(dir: &Path, name: &str) -> PathBuf {
     let scene = dir.join("valid.toml");
     std::fs::write(&scene, valid().text()).unwrap();
     let out = dir.join(name);
-    let o = run_in(
-        dir,
-        &["run".into(), s(&scene), "-o".into(), s(&out), "-q".into()],
-    );
+    let o = run_in(dir, &run_args(&scene, &out));
     assert_eq!(o.code, Some(0), "the valid scene must run: {}", o.stderr);
     std::fs::remove_file(&scene).unwrap();
     out

@@ -82,13 +82,7 @@ fn check_corpus_file(file_name: &str) {
     let case = parse_case(&corpus_dir().join(file_name));
     let work = tempfile::tempdir().unwrap();
     let out = work.path().join("out.h5");
-    let mut args = vec![
-        "run".to_string(),
-        s(&case.path),
-        "-o".into(),
-        s(&out),
-        "-q".into(),
-    ];
+    let mut args = run_args(&case.path, &out);
     args.extend(case.args.iter().cloned());
     let o = run_in(work.path(), &args);
     eprintln!("{file_name}: {}", o.stderr.trim_end());

@@ -100,6 +100,16 @@ fn s(p: &Path) -> String {
     p.to_str().expect("utf-8 path").to_string()
 }
 
+/// `run SCENE -o OUT -q`, as `run_in` takes it.
+fn run_args(scene: &Path, out: &Path) -> Vec<String> {
+    crate::common::Run::new(scene)
+        .output(out)
+        .argv()
+        .into_iter()
+        .map(|a| a.into_string().expect("utf-8 argument"))
+        .collect()
+}
+
 /// Does `msg` name `key`: literally, or as `parent` and `leaf` in backticks?
 fn names_key(msg: &str, key: &str) -> bool {
     if msg.contains(key) {

@@ -9,10 +9,7 @@ fn a_missing_scene_file() {
     let work = tempfile::tempdir().unwrap();
     let scene = work.path().join("no_such_scene.toml");
     let out = work.path().join("out.h5");
-    let o = run_in(
-        work.path(),
-        &["run".into(), s(&scene), "-o".into(), s(&out), "-q".into()],
-    );
+    let o = run_in(work.path(), &run_args(&scene, &out));
     let mut bad = contract_violations(&o, Some(&scene), None);
     only_files(work.path(), &[], &mut bad);
     assert!(
@@ -28,10 +25,7 @@ fn an_output_in_a_missing_directory() {
     let scene = work.path().join("valid.toml");
     std::fs::write(&scene, valid().text()).unwrap();
     let out = work.path().join("no_such_dir").join("out.h5");
-    let o = run_in(
-        work.path(),
-        &["run".into(), s(&scene), "-o".into(), s(&out), "-q".into()],
-    );
+    let o = run_in(work.path(), &run_args(&scene, &out));
     let mut bad = contract_violations(&o, Some(&out), None);
     only_files(work.path(), &["valid.toml"], &mut bad);
     assert!(
@@ -59,13 +53,7 @@ fn an_existing_output_is_left_unchanged_by_a_bad_scene() {
     }
     let before = std::fs::read(&out).unwrap();
     for force in [false, true] {
-        let mut args = vec![
-            "run".to_string(),
-            s(&case.path),
-            "-o".into(),
-            s(&out),
-            "-q".into(),
-        ];
+        let mut args = run_args(&case.path, &out);
         if force {
             args.push("--force".into());
         }

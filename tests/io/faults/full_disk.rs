@@ -35,6 +35,17 @@ impl std::ops::Deref for Disk {
     }
 }
 
+/// `o.h5` and its checkpoint on the tmpfs, and a writer created there and fed `steps`
+/// steps: (output, checkpoint, writer, rows sent).
+fn started(fs: &Tmpfs, steps: u64) -> (PathBuf, PathBuf, Writer, (u64, u64)) {
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, steps, &mut rows);
+    (out, cp, w, rows)
+}
+
 /// Reopens `out` where its checkpoint `cp` left it and writes the rest of the `steps`,
 /// as `vesica resume` would: the file ends complete.
 fn finish_from_checkpoint(out: &Path, cp: &Path, swmr: bool, steps: u64) {
@@ -51,6 +62,14 @@ fn finish_from_checkpoint(out: &Path, cp: &Path, swmr: bool, steps: u64) {
     feed(&w, cp, c.done + 1, steps, &mut rows);
     w.finish(final_record(steps)).unwrap();
     assert_eq!(status_of(out), "complete");
+}
+
+/// The error of a refused `Writer` call: one line, starting with `start`.
+fn refusal<E: std::fmt::Display>(r: Result<Writer, E>, start: &str) -> String {
+    let e = r.err().expect("refused").to_string();
+    assert_one_line(&e);
+    assert!(e.starts_with(start), "{e}");
+    e
 }
 
 /// The run written without faults: what a resume must reproduce bitwise.
@@ -72,17 +91,9 @@ fn full_disk_at_creation_leaves_no_file() {
     };
     fs.fill(32 * 1024);
     let out = fs.path().join("o.h5");
-    let e = Writer::create(&out, &info(), false)
-        .err()
-        .expect("refused")
-        .to_string();
-    assert_one_line(&e);
-    assert!(
-        e.starts_with(&format!(
-            "{}: disk full: creating the output needs ",
-            out.display()
-        )),
-        "{e}"
+    refusal(
+        Writer::create(&out, &info(), false),
+        &format!("{}: disk full: creating the output needs ", out.display()),
     );
     assert!(!out.exists(), "no partial file");
     // A little more room, but not for the reserve: refused the same way, nothing left.
@@ -173,11 +184,7 @@ fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
     let Some(fs) = full_disk(8 << 20) else {
         return;
     };
-    let out = fs.path().join("o.h5");
-    let cp = fs.path().join("o.h5.checkpoint");
-    let w = Writer::create(&out, &info(), false).unwrap();
-    let mut rows = (0, 0);
-    feed(&w, &cp, 0, 9, &mut rows);
+    let (out, cp, w, rows) = started(&fs, 9);
     w.sync().unwrap();
     let before = std::fs::read(&cp).unwrap();
     fs.fill(0);
@@ -257,25 +264,13 @@ fn full_disk_on_reopening_refuses_before_touching_the_file() {
     let Some(fs) = full_disk(4 << 20) else {
         return;
     };
-    let out = fs.path().join("o.h5");
-    let cp = fs.path().join("o.h5.checkpoint");
-    let w = Writer::create(&out, &info(), false).unwrap();
-    let mut rows = (0, 0);
-    feed(&w, &cp, 0, 7, &mut rows);
+    let (out, _, w, _) = started(&fs, 7);
     drop(w);
     let before = std::fs::read(&out).unwrap();
     fs.fill(0);
-    let e = Writer::append(&out, &info(), 6, 2, false)
-        .err()
-        .expect("refused")
-        .to_string();
-    assert_one_line(&e);
-    assert!(
-        e.starts_with(&format!(
-            "{}: disk full: reopening the output needs",
-            out.display()
-        )),
-        "{e}"
+    refusal(
+        Writer::append(&out, &info(), 6, 2, false),
+        &format!("{}: disk full: reopening the output needs", out.display()),
     );
     assert_eq!(std::fs::read(&out).unwrap(), before, "untouched");
 }
