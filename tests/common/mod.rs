@@ -1,4 +1,4 @@
-//! Helpers shared by the command-line tests (tests/cli and tests/io).
+//! Helpers shared by the tests of tests/cli, tests/io and tests/physics.
 //!
 //! A test makes its scene with [`Scene`] (scene.rs: a named scene, then the keys the test
 //! is about), runs it with [`Run`] (run.rs: `vesica run`, its arguments named) or, for the

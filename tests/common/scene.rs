@@ -6,7 +6,7 @@
 //! let scene = Scene::small().sweeps(20).set("energy.bend", "critical").write(dir, "a.toml");
 //! let scene = Scene::tempering().mesh(2, 1).replicas(3).checkpoint_every(10);
 //! let scene = Scene::tiny().temper(40, 3, 1e-4, 1e-2).exchange_every(5);
-//! let scene = Scene::bundled("quickstart").mesh(3, 1).sweeps(300);
+//! let scene = Scene::parse(&std::fs::read_to_string("runs/quickstart.toml")?).sweeps(300);
 //! ```
 //!
 //! A `Scene` is a TOML table (keys in the order they were first set, as in a file). The
@@ -32,14 +32,6 @@ impl Scene {
     /// The scene of a TOML text.
     pub fn parse(text: &str) -> Scene {
         Scene(toml::from_str(text).unwrap_or_else(|e| panic!("not TOML: {e}\n{text}")))
-    }
-
-    /// A scene the tree ships: runs/NAME.toml.
-    pub fn bundled(name: &str) -> Scene {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("runs")
-            .join(format!("{name}.toml"));
-        Scene::parse(&std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{p:?}: {e}")))
     }
 
     /// A one-type anneal, N = 132, well under a second: seed 7, (3,1), eps 2, fvk 2000,

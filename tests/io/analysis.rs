@@ -352,15 +352,10 @@ fn facet_counts_other_than_twenty_get_a_note() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("q.h5");
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("runs/quickstart.toml");
-    crate::common::run_ok(&[
-        "run",
-        scene.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-        "--set",
-        "sampler.sweeps=2000",
-    ]);
+    crate::common::Run::new(&scene)
+        .output(&out)
+        .set("sampler.sweeps", 2000)
+        .ok();
     let r = analyze_file(&out, 0, false).unwrap();
     assert!(r.shape_class.ends_with("icosahedron"), "{}", r.shape_class);
     assert!(r.facet_count > 30, "{}", r.facet_count);
