@@ -9,7 +9,7 @@ fn a_run_writes_the_documented_layout_and_energy_agrees() {
     let out = dir.path().join("small.h5");
     Run::new(&scene).output(&out).ok();
     let f = hdf5::File::open(&out).unwrap();
-    let s = |n: &str| vesica::io::h5::read_attr_str(&f, n).unwrap();
+    let s = |n: &str| crate::common::attr_text(&f, n);
     assert_eq!(s("format"), "vesica");
     assert_eq!(s("status"), "complete");
     assert_eq!(s("terms"), "stretch,bend");
@@ -161,7 +161,7 @@ fn set_overrides_reach_the_run_and_the_stored_scene() {
     assert_eq!(seed, 99);
     let n: i64 = f.attr("n_vertices").unwrap().read_scalar().unwrap();
     assert_eq!(n, 10 * 7 + 2);
-    let text = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+    let text = crate::common::attr_text(&f, "scene");
     let stored: vesica::scene::Scene = toml::from_str(&text).unwrap();
     assert_eq!(stored.material.fvk, Some(500.0));
     assert_eq!(stored.sampler.sweeps, 20);

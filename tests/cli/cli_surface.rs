@@ -330,8 +330,7 @@ fn info_summarises_a_complete_tempering_run_from_its_file() {
             before[k] / n
         );
     }
-    let class =
-        vesica::io::h5::read_attr_str(&f.group("analysis/slot0").unwrap(), "shape_class").unwrap();
+    let class = crate::common::attr_text(&f.group("analysis/slot0").unwrap(), "shape_class");
     assert_eq!(slots[0]["shape_class"], class.as_str());
     assert!(slots[1]["shape_class"].is_null(), "slot 1 was not analysed");
     let lowest: f64 = f
@@ -410,7 +409,7 @@ fn info_follows_a_run_through_writing_interrupt_kill_and_resumes() {
     let j = info_json(&out);
     assert_eq!(j["status"], "interrupted");
     assert!(j["writer"].is_null());
-    let cp = vesica::io::checkpoint::read(&checkpoint_of(&out)).unwrap();
+    let cp = crate::common::checkpoint::read(&checkpoint_of(&out)).unwrap();
     assert_eq!(j["progress"]["checkpoint"]["sweeps_done"], cp.done);
     assert_eq!(j["progress"]["sweeps_done"], cp.done);
     assert_eq!(j["slots"][0]["from"], "last sample");
@@ -456,7 +455,7 @@ fn provenance_records_the_run_and_each_resume() {
     // The argument vector as the test below reads it back from the file.
     Run::new(&scene).output(&out).threads(1).ok();
     let f = hdf5::File::open(&out).unwrap();
-    let attr = |n: &str| vesica::io::h5::read_attr_str(&f, n).unwrap();
+    let attr = |n: &str| crate::common::attr_text(&f, n);
     let cmd = attr("command_line");
     assert!(
         cmd.ends_with(&format!(

@@ -219,8 +219,9 @@ fn item12_checkpoint_fields_are_range_checked_after_the_checksum() {
     let cp = crate::common::checkpoint_of(&out);
     // Edited in its JSON form (format_version 2, still read; the run writes binary).
     let good = std::fs::read(&cp).unwrap();
-    let json = vesica::io::checkpoint::encode_json(&vesica::io::checkpoint::decode(&good).unwrap())
-        .unwrap();
+    let json =
+        crate::common::checkpoint::encode_json(&crate::common::checkpoint::decode(&good).unwrap())
+            .unwrap();
     let body = String::from_utf8(json)
         .unwrap()
         .lines()

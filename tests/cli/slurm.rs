@@ -146,10 +146,7 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
     );
     assert!(log(dir.path()).contains("squeue -h -j 77_4 -o %L"));
     let f = hdf5::File::open(out.join("point_004.h5")).unwrap();
-    assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
-        "complete"
-    );
+    assert_eq!(crate::common::attr_text(&f, "status"), "complete");
     assert!(!out.join("point_003.h5").exists());
     // Outside an array task: refused.
     let o = script_cmd(dir.path(), &sweep, &out).output().unwrap();
@@ -209,10 +206,7 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("SIGUSR1 to vesica"), "{}", text(&o));
     let f = hdf5::File::open(&point).unwrap();
-    assert_eq!(
-        vesica::io::h5::read_attr_str(&f, "status").unwrap(),
-        "interrupted"
-    );
+    assert_eq!(crate::common::attr_text(&f, "status"), "interrupted");
     drop(f);
 
     // Second: the point has a checkpoint, so the task resumes it with --max-hours

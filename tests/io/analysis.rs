@@ -298,7 +298,7 @@ fn annealed_file_round_trip() {
         assert_eq!(g.dataset("dihedral_counts").unwrap().shape(), vec![180]);
         assert!(g.attr("theta_c_deg").is_err(), "None fields are left out");
         // The run's own records are untouched.
-        let status = vesica::io::h5::read_attr_str(&f, "status").unwrap();
+        let status = crate::common::attr_text(&f, "status");
         assert_eq!(status, "complete");
     }
 

@@ -48,8 +48,7 @@ fn resume_after_sigkill_matches_an_uninterrupted_run() {
             .unwrap();
         assert!(!steps.is_empty() && steps[0] == 0);
         drop(f);
-        let status =
-            vesica::io::h5::read_attr_str(&hdf5::File::open(&out).unwrap(), "status").unwrap();
+        let status = crate::common::attr_text(&hdf5::File::open(&out).unwrap(), "status");
         if status != "complete" {
             run_ok(&["resume", out.to_str().unwrap(), "-q", "--threads", "1"]);
             resumed += 1;

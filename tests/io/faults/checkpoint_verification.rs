@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use super::{fixture, Fixture, N, SLOTS, SWEEPS};
+use crate::common::checkpoint::{self, Checkpoint, Expected};
 use serde_json::{json, Value};
-use vesica::io::checkpoint::{self, Checkpoint, Expected};
 
 fn type_counts() -> Vec<usize> {
     let soft = (0.2 * N as f64).round() as usize;

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use super::synthetic_writer::*;
 use super::{fixture, SERIAL};
+use crate::common::checkpoint;
 use crate::common::{assert_same_datasets, datasets, status_of, Tmpfs};
-use vesica::io::checkpoint;
 use vesica::io::writer::Writer;
 
 /// A full-disk case: the fixture made, this folder's tests kept apart, and a tmpfs of

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use super::fixture;
-use vesica::io::checkpoint::{self, Checkpoint};
+use crate::common::checkpoint::{self, Checkpoint};
 use vesica::io::writer::{Final, Frame, RunInfo, Sample, Writer};
 use vesica::model::Energies;
 

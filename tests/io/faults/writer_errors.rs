@@ -4,8 +4,8 @@
 
 use super::synthetic_writer::*;
 use super::{fixture, SERIAL};
+use crate::common::checkpoint;
 use crate::common::{datasets, status_of};
-use vesica::io::checkpoint;
 use vesica::io::writer::Writer;
 
 #[test]

@@ -33,8 +33,8 @@ fn resumes_bit_for_bit(name: &str, scene: &Scene, kill_at: u64, int_at: u64) {
             }
             break;
         }
-        let cp =
-            vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(&out)).unwrap()).unwrap();
+        let cp = crate::common::checkpoint::decode(&std::fs::read(checkpoint_of(&out)).unwrap())
+            .unwrap();
         assert!(
             cp.done >= at && cp.done <= 2000,
             "{name}: resumes from {}",

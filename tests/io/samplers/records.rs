@@ -174,7 +174,7 @@ fn anneal_restarts_are_independent_chains_and_keep_the_best() {
 /// The checkpoint of a run stopped after exactly `sweeps` sweeps: its first block ends
 /// there (every output period set to it) and a time limit far below one block stops it
 /// at that block's end (exit 3). Deterministic, unlike a signal racing a 0.3 s run.
-fn stopped_after(scene: &Path, out: &Path, sweeps: u64) -> vesica::io::checkpoint::Checkpoint {
+fn stopped_after(scene: &Path, out: &Path, sweeps: u64) -> crate::common::checkpoint::Checkpoint {
     let mut cmd = crate::common::command(env!("CARGO_BIN_EXE_vesica"));
     cmd.args(["run", s(scene), "-o", s(out), "-q", "--max-hours", "1e-9"]);
     for key in ["sample_every", "frame_every", "checkpoint_every"] {
@@ -187,7 +187,8 @@ fn stopped_after(scene: &Path, out: &Path, sweeps: u64) -> vesica::io::checkpoin
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let cp = vesica::io::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap();
+    let cp =
+        crate::common::checkpoint::decode(&std::fs::read(checkpoint_of(out)).unwrap()).unwrap();
     assert_eq!(
         cp.done, sweeps,
         "stopped elsewhere than after its first block"

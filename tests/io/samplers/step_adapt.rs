@@ -78,6 +78,6 @@ fn the_step_is_frozen_within_a_stage_and_steered_to_the_target() {
         "acceptance over the last 10 stages {late}, target 0.3"
     );
     // The stored scene keeps the table (so resume and sweeps read it back).
-    let stored = vesica::io::h5::read_attr_str(&f, "scene").unwrap();
+    let stored = crate::common::attr_text(&f, "scene");
     assert!(stored.contains("step_adapt"), "{stored}");
 }

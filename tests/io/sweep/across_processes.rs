@@ -270,7 +270,7 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
     // Running, with the checkpoint a run writes as it starts.
     while !points.iter().all(|p| {
         vesica::io::lock::holder(p).and_then(|h| h.pid).is_some()
-            && vesica::io::checkpoint::read(&crate::common::checkpoint_of(p)).is_ok()
+            && crate::common::checkpoint::read(&crate::common::checkpoint_of(p)).is_ok()
     }) {
         assert!(t.elapsed().as_secs() < 30, "the points never started");
         std::thread::sleep(std::time::Duration::from_millis(10));
@@ -278,7 +278,7 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
     let before: Vec<u64> = points
         .iter()
         .map(|p| {
-            vesica::io::checkpoint::read(&crate::common::checkpoint_of(p))
+            crate::common::checkpoint::read(&crate::common::checkpoint_of(p))
                 .unwrap()
                 .done
         })
@@ -297,7 +297,7 @@ fn sigusr1_checkpoints_every_running_point_and_says_where_each_is() {
     // Both checkpoints are on disk, at the sweeps the line names or later: a point
     // may take the request made again for the other and checkpoint twice.
     for (i, p) in points.iter().enumerate() {
-        let cp = vesica::io::checkpoint::read(&crate::common::checkpoint_of(p)).unwrap();
+        let cp = crate::common::checkpoint::read(&crate::common::checkpoint_of(p)).unwrap();
         let what = format!(
             "point {i} (material.fvk={}) at sweep ",
             ["50.0", "800.0"][i]
