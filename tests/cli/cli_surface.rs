@@ -40,9 +40,9 @@ fn info_json(file: &Path) -> serde_json::Value {
 #[test]
 fn a_closed_stdout_never_panics_and_a_run_still_writes_its_file() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "small.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "small.toml");
     let reference = dir.path().join("reference.h5");
-    run_ok(&["run", s(&scene), "-o", s(&reference), "-q"]);
+    Run::new(&scene).output(&reference).ok();
 
     // `vesica run S | (exit 0)`: the summary cannot be printed; the file is complete.
     let out = dir.path().join("piped.h5");
@@ -285,19 +285,13 @@ fn completions_and_man_pages_cover_every_command() {
 #[test]
 fn info_summarises_a_complete_tempering_run_from_its_file() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "t.toml", TEMPERING);
+    let scene = Scene::tempering().write(dir.path(), "t.toml");
     let out = dir.path().join("t.h5");
-    run_ok(&[
-        "run",
-        s(&scene),
-        "-o",
-        s(&out),
-        "-q",
-        "--threads",
-        "1",
-        "--set",
-        "sampler.quench=true",
-    ]);
+    Run::new(&scene)
+        .output(&out)
+        .threads(1)
+        .set("sampler.quench", true)
+        .ok();
     run_ok(&["analyze", s(&out)]);
     let j = info_json(&out);
     assert_eq!(j["status"], "complete");
@@ -336,8 +330,7 @@ fn info_summarises_a_complete_tempering_run_from_its_file() {
             before[k] / n
         );
     }
-    let class =
-        vesica::os::h5::read_attr_str(&f.group("analysis/slot0").unwrap(), "shape_class").unwrap();
+    let class = crate::common::attr_text(&f.group("analysis/slot0").unwrap(), "shape_class");
     assert_eq!(slots[0]["shape_class"], class.as_str());
     assert!(slots[1]["shape_class"].is_null(), "slot 1 was not analysed");
     let lowest: f64 = f
@@ -388,8 +381,7 @@ fn wait_for_writer(out: &Path) {
 
 /// A scene that runs for minutes: stopped by the tests long before its end.
 fn long_scene(dir: &Path) -> std::path::PathBuf {
-    let text = SMALL.replace("sweeps = 300", "sweeps = 3000000");
-    write_scene(dir, "long.toml", &text)
+    Scene::small().sweeps(3_000_000).write(dir, "long.toml")
 }
 
 #[test]
@@ -417,7 +409,7 @@ fn info_follows_a_run_through_writing_interrupt_kill_and_resumes() {
     let j = info_json(&out);
     assert_eq!(j["status"], "interrupted");
     assert!(j["writer"].is_null());
-    let cp = vesica::format::checkpoint::read(&checkpoint_of(&out)).unwrap();
+    let cp = crate::common::checkpoint::read(&checkpoint_of(&out)).unwrap();
     assert_eq!(j["progress"]["checkpoint"]["sweeps_done"], cp.done);
     assert_eq!(j["progress"]["sweeps_done"], cp.done);
     assert_eq!(j["slots"][0]["from"], "last sample");
@@ -458,11 +450,12 @@ fn info_follows_a_run_through_writing_interrupt_kill_and_resumes() {
 #[test]
 fn provenance_records_the_run_and_each_resume() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write_scene(dir.path(), "small.toml", SMALL);
+    let scene = Scene::small().write(dir.path(), "small.toml");
     let out = dir.path().join("p q.h5");
-    run_ok(&["run", s(&scene), "-o", s(&out), "-q", "--threads", "1"]);
+    // The argument vector as the test below reads it back from the file.
+    Run::new(&scene).output(&out).threads(1).ok();
     let f = hdf5::File::open(&out).unwrap();
-    let attr = |n: &str| vesica::os::h5::read_attr_str(&f, n).unwrap();
+    let attr = |n: &str| crate::common::attr_text(&f, n);
     let cmd = attr("command_line");
     assert!(
         cmd.ends_with(&format!(

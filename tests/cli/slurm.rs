@@ -76,7 +76,7 @@ fn text(o: &Output) -> String {
 }
 
 fn sweep_file(dir: &Path, sweeps: u64, fvk: &str) -> PathBuf {
-    write_scene(dir, "small.toml", SMALL);
+    Scene::small().write(dir, "small.toml");
     let p = dir.join("sweep.toml");
     std::fs::write(
         &p,
@@ -105,14 +105,7 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
     assert!(l.contains("--dependency=afterany:4242"), "{l}");
     assert!(text(&o).contains("tasks 0-5"));
     // Cores and memory from `vesica sweep --estimate` (one replica; its memory).
-    let est = String::from_utf8(
-        crate::common::command(env!("CARGO_BIN_EXE_vesica"))
-            .args(["sweep", sweep.to_str().unwrap(), "-o", "x", "--estimate"])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .unwrap();
+    let est = stdout(&outcome(&["sweep", s(&sweep), "-o", "x", "--estimate"]));
     let mem: u64 = est
         .trim()
         .strip_prefix("points=6 threads=1 memory_mib=")
@@ -153,10 +146,7 @@ fn submit_sizes_the_array_with_vesica_and_a_task_runs_its_point() {
     );
     assert!(log(dir.path()).contains("squeue -h -j 77_4 -o %L"));
     let f = hdf5::File::open(out.join("point_004.h5")).unwrap();
-    assert_eq!(
-        vesica::os::h5::read_attr_str(&f, "status").unwrap(),
-        "complete"
-    );
+    assert_eq!(crate::common::attr_text(&f, "status"), "complete");
     assert!(!out.join("point_003.h5").exists());
     // Outside an array task: refused.
     let o = script_cmd(dir.path(), &sweep, &out).output().unwrap();
@@ -216,10 +206,7 @@ fn a_long_point_goes_on_over_requeued_allocations_bit_for_bit() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("SIGUSR1 to vesica"), "{}", text(&o));
     let f = hdf5::File::open(&point).unwrap();
-    assert_eq!(
-        vesica::os::h5::read_attr_str(&f, "status").unwrap(),
-        "interrupted"
-    );
+    assert_eq!(crate::common::attr_text(&f, "status"), "interrupted");
     drop(f);
 
     // Second: the point has a checkpoint, so the task resumes it with --max-hours
@@ -435,14 +422,7 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
         .unwrap_or_else(|| panic!("no job id in {said}"))
         .to_string();
     // The tasks' cores and memory are the sweep's own estimate.
-    let est = String::from_utf8(
-        crate::common::command(env!("CARGO_BIN_EXE_vesica"))
-            .args(["sweep", sweep.to_str().unwrap(), "-o", "x", "--estimate"])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .unwrap();
+    let est = stdout(&outcome(&["sweep", s(&sweep), "-o", "x", "--estimate"]));
     let mem = est
         .split_whitespace()
         .find_map(|kv| kv.strip_prefix("memory_mib="))

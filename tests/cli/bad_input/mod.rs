@@ -25,21 +25,16 @@ fn corpus_dir() -> PathBuf {
 }
 
 /// A valid scene that runs in well under a second.
-const VALID: &str = r#"
-seed = 3
-[mesh]
-p = 3
-q = 1
-[material]
-eps = 2.0
-fvk = 2000.0
-[sampler]
-sweeps = 200
-[output]
-sample_every = 20
-frame_every = 50
-checkpoint_every = 50
-"#;
+fn valid() -> crate::common::Scene {
+    crate::common::Scene::new()
+        .seed(3)
+        .mesh(3, 1)
+        .material(2.0, 2000.0)
+        .sweeps(200)
+        .sample_every(20)
+        .frame_every(50)
+        .checkpoint_every(50)
+}
 
 struct Outcome {
     code: Option<i32>,
@@ -105,6 +100,16 @@ fn s(p: &Path) -> String {
     p.to_str().expect("utf-8 path").to_string()
 }
 
+/// `run SCENE -o OUT -q`, as `run_in` takes it.
+fn run_args(scene: &Path, out: &Path) -> Vec<String> {
+    crate::common::Run::new(scene)
+        .output(out)
+        .argv()
+        .into_iter()
+        .map(|a| a.into_string().expect("utf-8 argument"))
+        .collect()
+}
+
 /// Does `msg` name `key`: literally, or as `parent` and `leaf` in backticks?
 fn names_key(msg: &str, key: &str) -> bool {
     if msg.contains(key) {
@@ -163,6 +168,14 @@ fn entries(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
+}
+
+/// Adds a problem to `bad` unless `dir` holds exactly the files `kept` (sorted).
+fn only_files(dir: &Path, kept: &[&str], bad: &mut Vec<String>) {
+    let left = entries(dir);
+    if left != kept {
+        bad.push(format!("files were created: {left:?}"));
+    }
 }
 
 fn report(what: &str, o: &Outcome, bad: &[String]) -> String {

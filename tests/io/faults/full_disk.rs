@@ -7,75 +7,69 @@ use std::path::{Path, PathBuf};
 
 use super::synthetic_writer::*;
 use super::{fixture, SERIAL};
-use crate::common::{assert_same_datasets, datasets, status_of};
-use vesica::format::checkpoint;
+use crate::common::checkpoint;
+use crate::common::{assert_same_datasets, datasets, status_of, Tmpfs};
 use vesica::format::writer::Writer;
 
-/// A tiny tmpfs, unmounted on drop; None (and a message) where mounting is impossible.
-struct Tmpfs {
-    dir: tempfile::TempDir,
+/// A full-disk case: the fixture made, this folder's tests kept apart, and a tmpfs of
+/// `bytes` mounted (None where it cannot be: the case is skipped, and says so).
+fn full_disk(bytes: u64) -> Option<Disk> {
+    let _ = fixture();
+    let serial = SERIAL.hold();
+    Some(Disk {
+        fs: Tmpfs::mount(bytes)?,
+        _serial: serial,
+    })
 }
 
-impl Tmpfs {
-    fn mount(bytes: u64) -> Option<Tmpfs> {
-        let dir = tempfile::tempdir().unwrap();
-        let ok = crate::common::command("mount")
-            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
-            .arg(dir.path())
-            .stderr(std::process::Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        if !ok {
-            eprintln!("SKIPPED: cannot mount a tmpfs here (needs root); full-disk case not run");
-            return None;
-        }
-        Some(Tmpfs { dir })
-    }
+/// The tmpfs of a full-disk case (unmounted before the next case may start).
+struct Disk {
+    fs: Tmpfs,
+    _serial: std::sync::MutexGuard<'static, ()>,
+}
 
-    fn path(&self) -> &Path {
-        self.dir.path()
-    }
-
-    /// Fills the file system until at most `leave` bytes are free.
-    fn fill(&self, leave: u64) {
-        use std::io::Write;
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(self.path().join("filler"))
-            .unwrap();
-        let block = vec![0xa5u8; 4096];
-        loop {
-            let free = vesica::os::fault::free_bytes(self.path()).unwrap();
-            if free <= leave {
-                break;
-            }
-            let n = (free - leave).min(block.len() as u64) as usize;
-            if f.write_all(&block[..n]).is_err() {
-                break;
-            }
-        }
-        let _ = f.flush();
-    }
-
-    fn unfill(&self) {
-        std::fs::remove_file(self.path().join("filler")).unwrap();
+impl std::ops::Deref for Disk {
+    type Target = Tmpfs;
+    fn deref(&self) -> &Tmpfs {
+        &self.fs
     }
 }
 
-impl Drop for Tmpfs {
-    fn drop(&mut self) {
-        let ok = crate::common::command("umount")
-            .arg(self.dir.path())
-            .status()
-            .is_ok_and(|s| s.success());
-        if !ok {
-            let _ = crate::common::command("umount")
-                .arg("-l")
-                .arg(self.dir.path())
-                .status();
-        }
-    }
+/// `o.h5` and its checkpoint on the tmpfs, and a writer created there and fed `steps`
+/// steps: (output, checkpoint, writer, rows sent).
+fn started(fs: &Tmpfs, steps: u64) -> (PathBuf, PathBuf, Writer, (u64, u64)) {
+    let out = fs.path().join("o.h5");
+    let cp = fs.path().join("o.h5.checkpoint");
+    let w = Writer::create(&out, &info(), false).unwrap();
+    let mut rows = (0, 0);
+    feed(&w, &cp, 0, steps, &mut rows);
+    (out, cp, w, rows)
+}
+
+/// Reopens `out` where its checkpoint `cp` left it and writes the rest of the `steps`,
+/// as `vesica resume` would: the file ends complete.
+fn finish_from_checkpoint(out: &Path, cp: &Path, swmr: bool, steps: u64) {
+    let c = checkpoint::read(cp).unwrap();
+    let w = Writer::append(
+        out,
+        &info(),
+        c.samples_written as usize,
+        c.frames_written as usize,
+        swmr,
+    )
+    .unwrap();
+    let mut rows = (c.samples_written, c.frames_written);
+    feed(&w, cp, c.done + 1, steps, &mut rows);
+    w.finish(final_record(steps)).unwrap();
+    assert_eq!(status_of(out), "complete");
+}
+
+/// The error of a refused `Writer` call: one line, starting with `start`.
+fn refusal<E: std::fmt::Display>(r: Result<Writer, E>, start: &str) -> String {
+    let e = r.err().expect("refused").to_string();
+    assert_one_line(&e);
+    assert!(e.starts_with(start), "{e}");
+    e
 }
 
 /// The run written without faults: what a resume must reproduce bitwise.
@@ -92,24 +86,14 @@ fn reference(dir: &Path, steps: u64) -> PathBuf {
 
 #[test]
 fn full_disk_at_creation_leaves_no_file() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(4 << 20) else {
+    let Some(fs) = full_disk(4 << 20) else {
         return;
     };
     fs.fill(32 * 1024);
     let out = fs.path().join("o.h5");
-    let e = Writer::create(&out, &info(), false)
-        .err()
-        .expect("refused")
-        .to_string();
-    assert_one_line(&e);
-    assert!(
-        e.starts_with(&format!(
-            "{}: disk full: creating the output needs ",
-            out.display()
-        )),
-        "{e}"
+    refusal(
+        Writer::create(&out, &info(), false),
+        &format!("{}: disk full: creating the output needs ", out.display()),
     );
     assert!(!out.exists(), "no partial file");
     // A little more room, but not for the reserve: refused the same way, nothing left.
@@ -129,9 +113,7 @@ fn full_disk_at_creation_leaves_no_file() {
 
 #[test]
 fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(8 << 20) else {
+    let Some(fs) = full_disk(8 << 20) else {
         return;
     };
     let reference = reference(fs.path(), 40);
@@ -193,33 +175,16 @@ fn full_disk_mid_run_stops_at_once_and_resumes_bitwise() {
 
     // Space freed: a resume from the checkpoint finishes the run bitwise identical.
     fs.unfill();
-    let w = Writer::append(
-        &out,
-        &info(),
-        c.samples_written as usize,
-        c.frames_written as usize,
-        false,
-    )
-    .unwrap();
-    let mut rows = (c.samples_written, c.frames_written);
-    feed(&w, &cp, c.done + 1, 40, &mut rows);
-    w.finish(final_record(40)).unwrap();
-    assert_eq!(status_of(&out), "complete");
+    finish_from_checkpoint(&out, &cp, false, 40);
     assert_same_datasets(&reference, &out, "resumed after a full disk");
 }
 
 #[test]
 fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(8 << 20) else {
+    let Some(fs) = full_disk(8 << 20) else {
         return;
     };
-    let out = fs.path().join("o.h5");
-    let cp = fs.path().join("o.h5.checkpoint");
-    let w = Writer::create(&out, &info(), false).unwrap();
-    let mut rows = (0, 0);
-    feed(&w, &cp, 0, 9, &mut rows);
+    let (out, cp, w, rows) = started(&fs, 9);
     w.sync().unwrap();
     let before = std::fs::read(&cp).unwrap();
     fs.fill(0);
@@ -254,9 +219,7 @@ fn full_disk_at_a_checkpoint_keeps_the_previous_one() {
 
 #[test]
 fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(8 << 20) else {
+    let Some(fs) = full_disk(8 << 20) else {
         return;
     };
     // Long enough to use up what creating the file reserved.
@@ -289,51 +252,25 @@ fn full_disk_at_the_final_write_leaves_a_readable_file_and_the_checkpoint() {
         assert!(!f.link_exists("final"));
         assert_eq!(vesica::os::h5::stored_rows(&f).unwrap(), rows);
         drop(f);
-        let c = checkpoint::read(&cp).unwrap();
-        assert_eq!(c.done, 55);
+        assert_eq!(checkpoint::read(&cp).unwrap().done, 55);
         // And the run finishes from its checkpoint, bitwise as without the fault.
-        let w = Writer::append(
-            &out,
-            &info(),
-            c.samples_written as usize,
-            c.frames_written as usize,
-            swmr,
-        )
-        .unwrap();
-        let mut rows = (c.samples_written, c.frames_written);
-        feed(&w, &cp, c.done + 1, STEPS, &mut rows);
-        w.finish(final_record(STEPS)).unwrap();
-        assert_eq!(status_of(&out), "complete");
+        finish_from_checkpoint(&out, &cp, swmr, STEPS);
         assert_same_datasets(&reference, &out, "finished after a full disk");
     }
 }
 
 #[test]
 fn full_disk_on_reopening_refuses_before_touching_the_file() {
-    let _f = fixture();
-    let _s = SERIAL.hold();
-    let Some(fs) = Tmpfs::mount(4 << 20) else {
+    let Some(fs) = full_disk(4 << 20) else {
         return;
     };
-    let out = fs.path().join("o.h5");
-    let cp = fs.path().join("o.h5.checkpoint");
-    let w = Writer::create(&out, &info(), false).unwrap();
-    let mut rows = (0, 0);
-    feed(&w, &cp, 0, 7, &mut rows);
+    let (out, _, w, _) = started(&fs, 7);
     drop(w);
     let before = std::fs::read(&out).unwrap();
     fs.fill(0);
-    let e = Writer::append(&out, &info(), 6, 2, false)
-        .err()
-        .expect("refused")
-        .to_string();
-    assert_one_line(&e);
-    assert!(
-        e.starts_with(&format!(
-            "{}: disk full: reopening the output needs",
-            out.display()
-        )),
-        "{e}"
+    refusal(
+        Writer::append(&out, &info(), 6, 2, false),
+        &format!("{}: disk full: reopening the output needs", out.display()),
     );
     assert_eq!(std::fs::read(&out).unwrap(), before, "untouched");
 }
