@@ -448,8 +448,13 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
     // Until every job of the test is gone. SLURM holds a requeued task back for about two
     // minutes (BeginTime); the test releases it at once.
     let t = Instant::now();
+    // Every distinct queue seen, for the message of a failure.
+    let mut seen: Vec<String> = vec![];
     loop {
         let q = slurm.out("squeue", &["-h", "-o", "%i %t %r"]);
+        if seen.last() != Some(&q) {
+            seen.push(q.clone());
+        }
         if q.trim().is_empty() {
             break;
         }
@@ -499,7 +504,12 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
     }
     assert!(t1.contains("interrupted with a checkpoint"), "{t1}");
     assert!(t1.contains("resume"), "{t1}");
-    assert!(t1.contains("task 1: done"), "{t1}");
+    assert!(
+        t1.contains("task 1: done"),
+        "{t1}\nqueues seen:\n{}\nslurmctld.log:\n{}",
+        seen.join("--\n"),
+        read(&slurm.dir.join("slurmctld.log"))
+    );
     assert!(t2.contains("SIGUSR1 to vesica"), "{t2}");
     assert!(t2.contains("requeued (restart 1)"), "{t2}");
     assert!(
