@@ -445,8 +445,10 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
         &["--batch", "--signal=USR1", &format!("{job}_2")],
     );
 
-    // Until every job of the test is gone. SLURM holds a requeued task back for about two
-    // minutes (BeginTime); the test releases it at once.
+    // Until every job of the test is gone. SLURM holds a requeued task back until the
+    // credential of its last start expires (BeginTime; cred_expire, 10 s in the test's
+    // slurm.conf): released sooner, slurmd kills it ("Job credential revoked") and it
+    // never runs again.
     let t = Instant::now();
     // Every distinct queue seen, for the message of a failure.
     let mut seen: Vec<String> = vec![];
@@ -457,15 +459,6 @@ fn a_real_slurm_runs_the_array_requeues_killed_tasks_and_chains_the_summary() {
         }
         if q.trim().is_empty() {
             break;
-        }
-        for l in q.lines() {
-            if l.ends_with("BeginTime") {
-                let id = l.split_whitespace().next().unwrap();
-                let _ = slurm
-                    .cmd("scontrol")
-                    .args(["update", &format!("jobid={id}"), "StartTime=now"])
-                    .output();
-            }
         }
         assert!(
             t.elapsed().as_secs() < 300,
