@@ -8,7 +8,7 @@ use crate::mesh::{Mesh, Vec3};
 pub const PAR_MIN_LEN: usize = 512;
 
 /// The working form of a configuration, for the move loop (the normals cached); what a
-/// file or checkpoint stores is `io::reader::Configuration` or `mc::ChainState`, from
+/// file or checkpoint stores is `format::reader::Configuration` or `mc::ChainState`, from
 /// which a `Shell` is rebuilt bit for bit by `Shell::new`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Shell {

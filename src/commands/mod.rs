@@ -33,7 +33,7 @@ pub fn export(
     opts: crate::export::Options,
     force: bool,
 ) -> Result<ExitCode, RunError> {
-    // A run being written exports as of its last flush (io::reader, live files). A read
+    // A run being written exports as of its last flush (format::reader, live files). A read
     // of such a file can land on the writer's flush and fail (docs/format.md, "Reading a
     // live run"): tried again, it sees the file as of that flush. A failed try writes
     // nothing.

@@ -1,5 +1,5 @@
 //! `[initial]`: start from the final state of an earlier run. Whether the file exists
-//! and fits the mesh is checked when it is opened (setup).
+//! and fits the mesh is checked when it is opened (`spec::RunSpec::load_initial`).
 
 use super::{Check, Checked};
 use crate::scene::InitialSpec;
